@@ -1,0 +1,44 @@
+# deepra: every target creates .venv on first use; nothing needs installing by hand.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+export MPLBACKEND := Agg
+
+.PHONY: install test demo bench solve-grid lint format clean refine
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	# torch first, pinned: a bare `torch` would pull a multi-GB CUDA build.
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q tests
+
+demo: $(STAMP)
+	$(BIN)/python experiments/solve_grid.py problem=cartpole_demo
+
+solve-grid: $(STAMP)
+	$(BIN)/python experiments/solve_grid.py $(ARGS)
+
+refine: $(STAMP)
+	$(BIN)/python experiments/refinement_study.py $(ARGS)
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/grid_solver.py $(ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check deepra tests experiments benchmarks
+	$(BIN)/ruff format --check deepra tests experiments benchmarks
+
+format: $(STAMP)
+	$(BIN)/ruff format deepra tests experiments benchmarks
+	$(BIN)/ruff check --fix deepra tests experiments benchmarks
+
+clean:
+	rm -rf $(VENV) outputs multirun .cache

@@ -1,0 +1,65 @@
+"""The one interface every value function implements (grid and neural alike).
+
+The filter, the plots and the metrics only ever call these methods, so they never care
+whether ``V`` came from a grid or a network.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+
+@dataclass(frozen=True)
+class ValueEvaluation:
+    """``V``, ``dV/dt`` and ``grad_x V`` at a batch of states, shapes ``(...)``, ``(...)``, ``(..., n)``."""
+
+    value: Tensor
+    dvdt: Tensor
+    grad: Tensor
+
+
+class ValueFunction(abc.ABC):
+    """``V(x, t)`` on ``t in [-horizon, 0]``, batched over leading dimensions of ``x``.
+
+    Time conventions (REFERENCE.md): ``t = 0`` is the deadline, time-to-go ``tau = -t``.
+    For ``t < -horizon`` implementations return the frozen ``V(x, -horizon)`` with
+    ``dV/dt = 0``.
+    """
+
+    state_dim: int
+    horizon: float
+
+    @abc.abstractmethod
+    def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
+        """Value and both derivatives in one pass."""
+
+    def value(self, x: Tensor, t: Tensor | float) -> Tensor:
+        return self.evaluate(x, t).value
+
+    def time_derivative(self, x: Tensor, t: Tensor | float) -> Tensor:
+        return self.evaluate(x, t).dvdt
+
+    def gradient(self, x: Tensor, t: Tensor | float) -> Tensor:
+        return self.evaluate(x, t).grad
+
+    def __call__(self, x: Tensor, t: Tensor | float) -> Tensor:
+        return self.value(x, t)
+
+    def _check_inputs(self, x: Tensor, t: Tensor | float) -> tuple[Tensor, Tensor]:
+        x = torch.as_tensor(x)
+        if not torch.is_floating_point(x):
+            x = x.to(torch.get_default_dtype())
+        if x.ndim == 0 or x.shape[-1] != self.state_dim:
+            raise ValueError(f"{type(self).__name__} expects states of shape (..., {self.state_dim}), got {tuple(x.shape)}")
+        t = torch.as_tensor(t, dtype=x.dtype, device=x.device)
+        try:
+            t = torch.broadcast_to(t, x.shape[:-1])
+        except RuntimeError:
+            raise ValueError(f"times of shape {tuple(t.shape)} do not broadcast to the batch {tuple(x.shape[:-1])}") from None
+        if not torch.isfinite(x).all() or not torch.isfinite(t).all():
+            raise ValueError(f"{type(self).__name__} got non-finite states or times")
+        return x, t
