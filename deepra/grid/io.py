@@ -1,0 +1,161 @@
+"""Saving, loading and caching solved grids.
+
+An artifact is one ``torch.save`` file holding the values and everything needed to trust
+them: the problem config, the grid, the output times, the solver settings, the package
+version and a SHA-256 of the values. Writes are atomic (temporary file + rename), so an
+interrupted save never leaves a half-written artifact under the final name.
+
+``solve_cached`` keys artifacts by a hash of (problem, grid, times, solver settings), so a
+sweep that asks for the same value function many times solves it once; concurrent jobs wait
+on a file lock instead of solving twice.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+
+import deepra
+from deepra.grid.grid import Axis, Grid
+from deepra.grid.solver import SolverSettings, solve
+from deepra.grid.value import GridValue
+from deepra.problem import _plain, problem_from_config
+
+FORMAT = "deepra.grid_value"
+FORMAT_VERSION = 1
+
+
+class ArtifactError(ValueError):
+    """A grid-value file is missing, corrupt, or does not match what was asked for."""
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def config_hash(problem_cfg: Mapping[str, Any], grid: Grid, times: Sequence[float], settings: SolverSettings) -> str:
+    """Stable hash of everything that determines the solution."""
+    key = {
+        "problem": _problem_key(problem_cfg),
+        "grid": grid.to_config(),
+        "times": [round(float(t), 12) for t in times],
+        "solver": settings.to_config(),
+        "format": FORMAT_VERSION,
+    }
+    return hashlib.sha256(_canonical(key).encode()).hexdigest()
+
+
+def _problem_key(problem_cfg: Mapping[str, Any]) -> dict:
+    """The parts of a problem config that define the math (not its label or grid)."""
+    return {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
+
+
+def _digest(values: torch.Tensor) -> str:
+    arr = values.detach().cpu().contiguous().numpy()
+    return hashlib.sha256(memoryview(arr).cast("B")).hexdigest()
+
+
+def save(value: GridValue, path: str | os.PathLike) -> Path:
+    """Write ``value`` atomically to ``path``; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    problem_cfg = getattr(value.problem, "config", None) if value.problem is not None else None
+    payload = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "deepra_version": deepra.__version__,
+        "problem": _problem_key(problem_cfg) if problem_cfg is not None else None,
+        "grid": value.grid.to_config(),
+        "times": value.times.tolist(),
+        "metadata": _plain(value.metadata),
+        "sha256": _digest(value.values),
+        "values": value.values.detach().cpu().contiguous(),
+    }
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None) -> GridValue:
+    """Load an artifact; with ``expect_problem``, refuse one solved for another problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"no grid-value file at {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
+        raise ArtifactError(f"{path} is not a readable grid-value file (truncated or corrupt?): {e}") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise ArtifactError(f"{path} is not a deepra grid-value file")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise ArtifactError(f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}")
+    try:
+        values = payload["values"]
+        grid = Grid(tuple(Axis(**a) for a in payload["grid"]["axes"]))
+        times = torch.tensor(payload["times"], dtype=torch.float64)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ArtifactError(f"{path} has malformed metadata: {e}") from None
+    if _digest(values) != payload.get("sha256"):
+        raise ArtifactError(f"{path} is corrupt: its values do not match the stored checksum")
+    stored = payload.get("problem")
+    if expect_problem is not None:
+        want = _problem_key(expect_problem)
+        if stored != want:
+            diff = sorted(k for k in set(want) | set(stored or {}) if (stored or {}).get(k) != want.get(k))
+            raise ArtifactError(f"{path} was solved for a different problem (differs in: {', '.join(diff)})")
+    problem = problem_from_config(stored) if stored is not None else None
+    meta = dict(payload.get("metadata") or {})
+    meta["deepra_version"] = payload.get("deepra_version")
+    meta["path"] = str(path)
+    return GridValue(grid=grid, times=times, values=values, problem=problem, metadata=meta)
+
+
+@contextlib.contextmanager
+def _locked(lock_path: Path):
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def solve_cached(
+    problem_cfg: Mapping[str, Any],
+    grid: Grid,
+    times: Sequence[float],
+    settings: SolverSettings,
+    cache_dir: str | os.PathLike,
+    progress: bool = True,
+) -> tuple[GridValue, Path, bool]:
+    """Solve once per configuration. Returns ``(value, path, was_cached)``."""
+    times = [float(t) for t in times]
+    key = config_hash(problem_cfg, grid, times, settings)
+    path = Path(cache_dir) / f"grid-{key[:16]}.pt"
+    with _locked(path.with_suffix(".lock")):
+        if path.is_file():
+            try:
+                return load(path, expect_problem=problem_cfg), path, True
+            except ArtifactError:
+                path.unlink()  # a corrupt cache entry is recomputed, not trusted
+        problem = problem_from_config(problem_cfg)
+        value = solve(problem, grid, times, settings, progress=progress)
+        value.metadata["config_hash"] = key
+        save(value, path)
+        return value, path, False
