@@ -41,7 +41,7 @@ def pad(v: Tensor, dim: int, width: int, periodic: bool) -> Tensor:
 def _forward_differences(v: Tensor, dim: int, h: float, periodic: bool, width: int):
     n = v.shape[dim]
     p = pad(v, dim, width, periodic)
-    q = (p.narrow(dim, 1, n + 2 * width - 1) - p.narrow(dim, 0, n + 2 * width - 1)) / h
+    q = (p.narrow(dim, 1, n + 2 * width - 1) - p.narrow(dim, 0, n + 2 * width - 1)) * (1.0 / h)
 
     def Q(o: int) -> Tensor:  # (v[j+o+1] - v[j+o]) / h at every node j
         return q.narrow(dim, width + o, n)
@@ -80,12 +80,12 @@ def _weno5_side(v1: Tensor, v2: Tensor, v3: Tensor, v4: Tensor, v5: Tensor) -> T
     s1 = (13 / 12) * (v1 - 2 * v2 + v3) ** 2 + 0.25 * (v1 - 4 * v2 + 3 * v3) ** 2
     s2 = (13 / 12) * (v2 - 2 * v3 + v4) ** 2 + 0.25 * (v2 - v4) ** 2
     s3 = (13 / 12) * (v3 - 2 * v4 + v5) ** 2 + 0.25 * (3 * v3 - 4 * v4 + v5) ** 2
-    a1 = 0.1 / (s1 + WENO_EPS) ** 2
-    a2 = 0.6 / (s2 + WENO_EPS) ** 2
-    a3 = 0.3 / (s3 + WENO_EPS) ** 2
-    p1 = v1 / 3 - 7 * v2 / 6 + 11 * v3 / 6
-    p2 = -v2 / 6 + 5 * v3 / 6 + v4 / 3
-    p3 = v3 / 3 + 5 * v4 / 6 - v5 / 6
+    e1, e2, e3 = (s1 + WENO_EPS) ** 2, (s2 + WENO_EPS) ** 2, (s3 + WENO_EPS) ** 2
+    # weights c_k / e_k over a common denominator: one division instead of four
+    a1, a2, a3 = 0.1 * (e2 * e3), 0.6 * (e1 * e3), 0.3 * (e1 * e2)
+    p1 = v1 * (1 / 3) - v2 * (7 / 6) + v3 * (11 / 6)
+    p2 = v2 * (-1 / 6) + v3 * (5 / 6) + v4 * (1 / 3)
+    p3 = v3 * (1 / 3) + v4 * (5 / 6) - v5 * (1 / 6)
     return (a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3)
 
 
