@@ -1,0 +1,176 @@
+"""Solve a reach-avoid value function on a grid (cached), and plot its zero level sets.
+
+    python experiments/solve_grid.py                          # the paper's cartpole, 51^4
+    python experiments/solve_grid.py problem=cartpole_demo    # coarse grid, about a minute
+    python experiments/solve_grid.py problem=double_integrator solver.compile=false
+
+Config: conf/solve_grid.yaml and conf/problem/*.yaml. Writes into the Hydra run dir
+(``outputs/solve_grid/<date>/<time>/``): ``zero_level_sets.png``, ``zero_level_sets.csv``
+(``t, <dim0>, <dim1>, V``), ``summary.json`` and ``artifact.txt`` (the path of the cached
+grid value, loadable with ``deepra.grid.io.load``). Never prompts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from deepra.grid.grid import Grid
+from deepra.grid.io import solve_cached
+from deepra.grid.solver import SolverSettings
+from deepra.plotting import plot_zero_level_sets
+from deepra.problem import problem_from_config
+
+TOP_LEVEL_KEYS = {"problem", "solver", "n_times", "cache_dir", "progress", "figure"}
+FIGURE_KEYS = {"dims", "fixed", "slice_times", "resolution", "bounds"}
+
+
+def _check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
+    unknown = set(cfg) - known
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
+
+
+def solver_settings(cfg: Mapping[str, Any]) -> SolverSettings:
+    known = {f.name for f in fields(SolverSettings)}
+    _check_keys(cfg, known, "solver")
+    return SolverSettings(**dict(cfg))
+
+
+def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
+    """``~`` expanded; a relative path is taken relative to ``base``."""
+    p = Path(os.path.expanduser(str(path)))
+    return p if p.is_absolute() else Path(base) / p
+
+
+def original_cwd() -> Path:
+    """Where the command was started (Hydra's original cwd when run as a Hydra app)."""
+    try:
+        return Path(hydra.utils.get_original_cwd())
+    except ValueError:  # HydraConfig not set: called directly, e.g. from a test
+        return Path.cwd()
+
+
+def run(
+    cfg: DictConfig | Mapping[str, Any],
+    output_dir: str | os.PathLike,
+    base_dir: str | os.PathLike | None = None,
+) -> dict:
+    """The app's logic: solve (or load from cache), plot, write outputs, return the summary."""
+    plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    plain.pop("hydra", None)
+    _check_keys(plain, TOP_LEVEL_KEYS, "the solve_grid config")
+    fig_cfg = dict(plain["figure"])
+    _check_keys(fig_cfg, FIGURE_KEYS, "figure")
+    problem_cfg = plain["problem"]
+    if "grid" not in problem_cfg:
+        raise ValueError(
+            "the problem config needs a 'grid' node (lo, hi, shape, periodic_dims, ...)"
+        )
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    base_dir = Path(base_dir) if base_dir is not None else original_cwd()
+    cache_dir = resolve_path(plain["cache_dir"], base_dir)
+
+    problem = problem_from_config(problem_cfg)  # validates before any solving
+    grid = Grid.from_config(problem_cfg["grid"], problem.dynamics.periodic_dims)
+    settings = solver_settings(plain["solver"])
+    n_times = int(plain["n_times"])
+    if n_times < 2:
+        raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n_times}")
+    times = torch.linspace(-problem.horizon, 0.0, n_times, dtype=torch.float64).tolist()
+
+    name = problem_cfg.get("name", type(problem.dynamics).__name__)
+    mode, horizon = problem.mode.value, problem.horizon
+    print(f"[solve_grid] problem {name}: {problem.dynamics!r}, mode {mode}, horizon {horizon:g} s")
+    print(f"[solve_grid] grid {grid.describe()} = {grid.num_nodes:,} nodes; {n_times} output times")
+    sys.stdout.flush()
+    t0 = time.perf_counter()
+    value, path, was_cached = solve_cached(
+        problem_cfg, grid, times, settings, cache_dir, progress=bool(plain["progress"])
+    )
+    wall = time.perf_counter() - t0
+    (output_dir / "artifact.txt").write_text(f"{path.resolve()}\n")
+
+    png = output_dir / "zero_level_sets.png"
+    csv_path = output_dir / "zero_level_sets.csv"
+    _, data = plot_zero_level_sets(
+        value,
+        fig_cfg["slice_times"],
+        fixed=fig_cfg.get("fixed") or {},
+        dims=fig_cfg["dims"],
+        bounds=_bounds(fig_cfg.get("bounds")),
+        resolution=int(fig_cfg.get("resolution", 201)),
+        problem=problem,
+        title=f"Reach-avoid {problem.mode.value} of {name}: zero level sets",
+        path=png,
+        csv_path=csv_path,
+    )
+
+    shares = {}
+    for t in fig_cfg["slice_times"]:
+        shares[f"{float(t):g}"] = float((value.at_time(float(t)) >= 0).double().mean())
+    summary = {
+        "problem": name,
+        "grid": grid.describe(),
+        "nodes": grid.num_nodes,
+        "times": n_times,
+        "cached": was_cached,
+        "solve_seconds": None if was_cached else value.metadata.get("solve_seconds"),
+        "wall_seconds": wall,
+        "steps": value.metadata.get("steps"),
+        "device": value.metadata.get("device"),
+        "artifact": str(path.resolve()),
+        "figure": str(png.resolve()),
+        "csv": str(csv_path.resolve()),
+        "share_nonnegative_nodes": shares,
+        "share_nonnegative_slice": dict(
+            zip([f"{t:g}" for t in data.times], data.share_nonnegative(), strict=True)
+        ),
+    }
+    (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+    how = "cached (not re-solved)"
+    if not was_cached:
+        how = f"solved in {summary['solve_seconds']:.1f} s"
+        how += f" ({summary['steps']} steps on {summary['device']})"
+    print(f"[solve_grid] {how}; artifact {path}")
+    print("[solve_grid] share of grid nodes with V >= 0:")
+    for t, s in shares.items():
+        print(f"    t = {float(t):6.2f} s: {100 * s:.3g} %")
+    print(f"[solve_grid] figure {png}")
+    print(f"[solve_grid] data   {csv_path}")
+    return summary
+
+
+def _bounds(cfg: Any) -> list[list[float]] | None:
+    """``[[lo0, hi0], [lo1, hi1]]`` for the plotted dims (numbers or strings like 'pi')."""
+    if cfg is None:
+        return None
+    from deepra.sets import parse_number
+
+    if len(cfg) != 2 or any(len(b) != 2 for b in cfg):
+        raise ValueError(f"figure.bounds must be [[lo0, hi0], [lo1, hi1]], got {cfg!r}")
+    return [[parse_number(v) for v in b] for b in cfg]
+
+
+@hydra.main(config_path="../conf", config_name="solve_grid", version_base=None)
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+
+
+if __name__ == "__main__":
+    main()
