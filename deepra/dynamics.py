@@ -137,10 +137,14 @@ class ControlAffineDynamics:
         cu, ru = self._box(self.u_lo, self.u_hi, x)
         cd, rd = self._box(self.d_lo, self.d_hi, x)
         G, Dm = self.G(x), self.D(x)
-        centre = self.f0(x) + (G @ cu.unsqueeze(-1)).squeeze(-1) + (Dm @ cd.unsqueeze(-1)).squeeze(-1)
-        return centre.abs() + (G.abs() @ ru.unsqueeze(-1)).squeeze(-1) + (
-            Dm.abs() @ rd.unsqueeze(-1)
-        ).squeeze(-1)
+        centre = (
+            self.f0(x) + (G @ cu.unsqueeze(-1)).squeeze(-1) + (Dm @ cd.unsqueeze(-1)).squeeze(-1)
+        )
+        return (
+            centre.abs()
+            + (G.abs() @ ru.unsqueeze(-1)).squeeze(-1)
+            + (Dm.abs() @ rd.unsqueeze(-1)).squeeze(-1)
+        )
 
     def wrap(self, x: Tensor) -> Tensor:
         """Wrap periodic coordinates to ``[-pi, pi)``."""
@@ -177,7 +181,9 @@ class CartPole(ControlAffineDynamics):
         control_hi: Sequence[float] = (1.0,),
         disturbance: Sequence[float] = (0.02, 0.02, 0.05, 0.05),
     ) -> None:
-        for name, v in dict(cart_mass=cart_mass, pole_mass=pole_mass, pole_length=pole_length).items():
+        for name, v in dict(
+            cart_mass=cart_mass, pole_mass=pole_mass, pole_length=pole_length
+        ).items():
             if not v > 0:
                 raise ValueError(f"CartPole {name} must be positive, got {v}")
         dbar = [float(v) for v in disturbance]
@@ -191,7 +197,9 @@ class CartPole(ControlAffineDynamics):
         s, c = torch.sin(th), torch.cos(th)
         den = self.M + self.m * s * s
         xdd = self.m * s * (self.l * thd * thd - self.g * c) / den
-        thdd = ((self.M + self.m) * self.g * s - self.m * self.l * thd * thd * s * c) / (self.l * den)
+        thdd = ((self.M + self.m) * self.g * s - self.m * self.l * thd * thd * s * c) / (
+            self.l * den
+        )
         return torch.stack([xd, thd, xdd, thdd], dim=-1)
 
     def G(self, x: Tensor) -> Tensor:

@@ -80,7 +80,9 @@ def dynamics_from_config(cfg: Mapping[str, Any]) -> ControlAffineDynamics:
     params = set(inspect.signature(cls.__init__).parameters) - {"self"}
     unknown = set(cfg) - params
     if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)} for dynamics {name!r}; known: {sorted(params)}")
+        raise ValueError(
+            f"unknown key(s) {sorted(unknown)} for dynamics {name!r}; known: {sorted(params)}"
+        )
     return cls(**{k: (list(v) if isinstance(v, list | tuple) else v) for k, v in cfg.items()})
 
 
@@ -92,7 +94,9 @@ def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
     cfg = {k: v for k, v in dict(cfg).items() if k not in ("grid", "name")}
     unknown = set(cfg) - _PROBLEM_KEYS
     if unknown:
-        raise ValueError(f"unknown problem key(s) {sorted(unknown)}; known: {sorted(_PROBLEM_KEYS)}")
+        raise ValueError(
+            f"unknown problem key(s) {sorted(unknown)}; known: {sorted(_PROBLEM_KEYS)}"
+        )
     for key in ("dynamics", "failure", "horizon"):
         if key not in cfg:
             raise ValueError(f"problem config is missing {key!r}")
@@ -102,7 +106,9 @@ def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
     try:
         mode = Mode(mode)
     except ValueError:
-        raise ValueError(f"unknown mode {mode!r}; expected one of {[m.value for m in Mode]}") from None
+        raise ValueError(
+            f"unknown mode {mode!r}; expected one of {[m.value for m in Mode]}"
+        ) from None
     return ReachAvoidProblem(
         dynamics=dyn,
         target=None if target is None else set_from_config(target, dyn.periodic_dims),

@@ -18,7 +18,12 @@ from typing import Any
 import torch
 from torch import Tensor
 
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+_BINOPS = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+}
 
 
 def parse_number(value: Any) -> float | None:
@@ -110,7 +115,9 @@ class Box(Set):
 
     def signed_distance(self, x: Tensor) -> Tensor:
         if x.shape[-1] != self.dim:
-            raise ValueError(f"Box over {self.dim} coordinates got states of shape {tuple(x.shape)}")
+            raise ValueError(
+                f"Box over {self.dim} coordinates got states of shape {tuple(x.shape)}"
+            )
         terms = []
         for i, (a, b) in enumerate(zip(self.lo, self.hi, strict=True)):
             if a is None:
@@ -126,7 +133,12 @@ class Box(Set):
         return torch.stack(terms, -1).amin(-1)
 
     def to_config(self) -> dict:
-        return {"type": "box", "lo": list(self.lo), "hi": list(self.hi), "periodic": list(self.periodic)}
+        return {
+            "type": "box",
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "periodic": list(self.periodic),
+        }
 
 
 @dataclass(frozen=True)

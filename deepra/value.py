@@ -54,12 +54,16 @@ class ValueFunction(abc.ABC):
         if not torch.is_floating_point(x):
             x = x.to(torch.get_default_dtype())
         if x.ndim == 0 or x.shape[-1] != self.state_dim:
-            raise ValueError(f"{type(self).__name__} expects states of shape (..., {self.state_dim}), got {tuple(x.shape)}")
+            raise ValueError(
+                f"{type(self).__name__} expects states of shape (..., {self.state_dim}), got {tuple(x.shape)}"
+            )
         t = torch.as_tensor(t, dtype=x.dtype, device=x.device)
         try:
             t = torch.broadcast_to(t, x.shape[:-1])
         except RuntimeError:
-            raise ValueError(f"times of shape {tuple(t.shape)} do not broadcast to the batch {tuple(x.shape[:-1])}") from None
+            raise ValueError(
+                f"times of shape {tuple(t.shape)} do not broadcast to the batch {tuple(x.shape[:-1])}"
+            ) from None
         if not torch.isfinite(x).all() or not torch.isfinite(t).all():
             raise ValueError(f"{type(self).__name__} got non-finite states or times")
         return x, t

@@ -97,7 +97,14 @@ class Axis:
         return float(torch.diff(self.nodes()).min())
 
     def to_config(self) -> dict:
-        return dict(lo=self.lo, hi=self.hi, n=self.n, periodic=self.periodic, stretch=self.stretch, centre=self.centre)
+        return dict(
+            lo=self.lo,
+            hi=self.hi,
+            n=self.n,
+            periodic=self.periodic,
+            stretch=self.stretch,
+            centre=self.centre,
+        )
 
 
 @dataclass(frozen=True)
@@ -116,7 +123,9 @@ class Grid:
     ) -> Grid:
         d = len(shape)
         if not (len(lo) == len(hi) == d):
-            raise ValueError(f"grid lo, hi and shape must have one entry per dimension; got {len(lo)}, {len(hi)}, {d}")
+            raise ValueError(
+                f"grid lo, hi and shape must have one entry per dimension; got {len(lo)}, {len(hi)}, {d}"
+            )
         stretch = stretch or [0.0] * d
         centre = centre or [0.0] * d
         if len(stretch) != d or len(centre) != d:
@@ -126,7 +135,14 @@ class Grid:
             raise ValueError(f"periodic dims {bad} out of range for a {d}-D grid")
         return cls(
             tuple(
-                Axis(float(lo[i]), float(hi[i]), int(shape[i]), i in periodic_dims, float(stretch[i]), float(centre[i]))
+                Axis(
+                    float(lo[i]),
+                    float(hi[i]),
+                    int(shape[i]),
+                    i in periodic_dims,
+                    float(stretch[i]),
+                    float(centre[i]),
+                )
                 for i in range(d)
             )
         )
@@ -182,7 +198,9 @@ class Grid:
     def coordinate_vectors(self, dtype: torch.dtype = torch.float64) -> list[Tensor]:
         return [a.nodes().to(dtype) for a in self.axes]
 
-    def states(self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Tensor:
+    def states(
+        self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu"
+    ) -> Tensor:
         """All nodes as a ``(*shape, ndim)`` tensor."""
         vecs = [v.to(device) for v in self.coordinate_vectors(dtype)]
         return torch.stack(torch.meshgrid(*vecs, indexing="ij"), dim=-1)
@@ -193,6 +211,10 @@ class Grid:
     def describe(self) -> str:
         parts = []
         for a in self.axes:
-            kind = "periodic" if a.periodic else (f"stretch {a.stretch:g} at {a.centre:g}" if a.stretch else "uniform")
+            kind = (
+                "periodic"
+                if a.periodic
+                else (f"stretch {a.stretch:g} at {a.centre:g}" if a.stretch else "uniform")
+            )
             parts.append(f"{a.n} over [{a.lo:.4g}, {a.hi:.4g}] ({kind})")
         return " x ".join(parts)

@@ -42,7 +42,9 @@ def _canonical(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
 
 
-def config_hash(problem_cfg: Mapping[str, Any], grid: Grid, times: Sequence[float], settings: SolverSettings) -> str:
+def config_hash(
+    problem_cfg: Mapping[str, Any], grid: Grid, times: Sequence[float], settings: SolverSettings
+) -> str:
     """Stable hash of everything that determines the solution."""
     key = {
         "problem": _problem_key(problem_cfg),
@@ -99,11 +101,15 @@ def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = Non
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
-        raise ArtifactError(f"{path} is not a readable grid-value file (truncated or corrupt?): {e}") from None
+        raise ArtifactError(
+            f"{path} is not a readable grid-value file (truncated or corrupt?): {e}"
+        ) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ArtifactError(f"{path} is not a deepra grid-value file")
     if payload.get("format_version") != FORMAT_VERSION:
-        raise ArtifactError(f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}")
+        raise ArtifactError(
+            f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}"
+        )
     try:
         values = payload["values"]
         grid = Grid(tuple(Axis(**a) for a in payload["grid"]["axes"]))
@@ -116,8 +122,12 @@ def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = Non
     if expect_problem is not None:
         want = _problem_key(expect_problem)
         if stored != want:
-            diff = sorted(k for k in set(want) | set(stored or {}) if (stored or {}).get(k) != want.get(k))
-            raise ArtifactError(f"{path} was solved for a different problem (differs in: {', '.join(diff)})")
+            diff = sorted(
+                k for k in set(want) | set(stored or {}) if (stored or {}).get(k) != want.get(k)
+            )
+            raise ArtifactError(
+                f"{path} was solved for a different problem (differs in: {', '.join(diff)})"
+            )
     problem = problem_from_config(stored) if stored is not None else None
     meta = dict(payload.get("metadata") or {})
     meta["deepra_version"] = payload.get("deepra_version")

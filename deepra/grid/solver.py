@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
@@ -58,9 +59,13 @@ class SolverSettings:
         if self.scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {self.scheme!r}; expected one of {sorted(SCHEMES)}")
         if self.integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {self.integrator!r}; expected one of {INTEGRATORS}")
+            raise ValueError(
+                f"unknown integrator {self.integrator!r}; expected one of {INTEGRATORS}"
+            )
         if self.dissipation not in DISSIPATIONS:
-            raise ValueError(f"unknown dissipation {self.dissipation!r}; expected one of {DISSIPATIONS}")
+            raise ValueError(
+                f"unknown dissipation {self.dissipation!r}; expected one of {DISSIPATIONS}"
+            )
         if not 0 < self.cfl <= 1:
             raise ValueError(f"cfl must be in (0, 1], got {self.cfl}")
         if self.dtype not in ("float32", "float64"):
@@ -116,7 +121,9 @@ class _Plan:
             raise ValueError(f"grid is {grid.ndim}-D but {dyn!r} has {dyn.state_dim} states")
         missing = set(dyn.periodic_dims) - set(grid.periodic_dims)
         if missing:
-            raise ValueError(f"state dims {sorted(missing)} are periodic in the dynamics but not in the grid")
+            raise ValueError(
+                f"state dims {sorted(missing)} are periodic in the dynamics but not in the grid"
+            )
         dtype, device = settings.torch_dtype(), settings.torch_device()
         x = grid.states(torch.float64)  # built in float64 so the reduction test is exact
         self.periodic = [a.periodic for a in grid.axes]
@@ -160,7 +167,9 @@ class _Plan:
             rate = rate + alpha[..., i] / local_h.reshape(shape if local_h.ndim else [1] * n)
         self.max_dt = settings.cfl / float(rate.max()) if float(rate.max()) > 0 else math.inf
 
-        self.l = cast(_reduce(problem.target_function(x))) if problem.mode.value != "avoid" else None
+        self.l = (
+            cast(_reduce(problem.target_function(x))) if problem.mode.value != "avoid" else None
+        )
         self.g = cast(_reduce(problem.safety_function(x)))
         self.v0 = problem.terminal_value(x).to(dtype=dtype, device=device).contiguous()
         self.problem = problem
@@ -178,7 +187,10 @@ class _Plan:
         for i, c in enumerate(self.f0):
             if not (isinstance(c, float) and c == 0.0):
                 ham = ham + p[i] * c
-        for cols, centres, radii, sign in ((self.G, self.cu, self.ru, 1.0), (self.Dm, self.cd, self.rd, -1.0)):
+        for cols, centres, radii, sign in (
+            (self.G, self.cu, self.ru, 1.0),
+            (self.Dm, self.cd, self.rd, -1.0),
+        ):
             for col, c, r in zip(cols, centres, radii, strict=True):
                 s = 0.0
                 for i, gij in enumerate(col):
@@ -213,11 +225,29 @@ def _make_step(plan: _Plan, integrator: str):
     return step
 
 
-def _compiled(fn, device: torch.device):
-    try:
-        return torch.compile(fn, dynamic=False, fullgraph=True)
-    except Exception:  # noqa: BLE001 - no compiler backend: eager is correct, only slower
-        return fn
+def _compiled(fn):
+    """``torch.compile(fn)``, falling back to eager if compiling fails on the first call.
+
+    Compilation is lazy, so a missing C++ compiler or an unsupported backend only shows up
+    when the step first runs; eager torch computes the same answer, only slower.
+    """
+    compiled = torch.compile(fn, dynamic=False, fullgraph=True)
+    state = {"fn": compiled}
+
+    def step(v: Tensor, dt: Tensor) -> Tensor:
+        try:
+            return state["fn"](v, dt)
+        except Exception as e:  # noqa: BLE001 - any compiler failure: eager is correct
+            if state["fn"] is fn:
+                raise
+            warnings.warn(
+                f"torch.compile failed ({type(e).__name__}: {e}); solving in eager mode",
+                stacklevel=2,
+            )
+            state["fn"] = fn
+            return fn(v, dt)
+
+    return step
 
 
 def solve(
@@ -239,12 +269,14 @@ def solve(
     if times.numel() == 0 or not torch.isfinite(times).all():
         raise ValueError("times must be a non-empty list of finite numbers")
     if float(times.max()) > 1e-12 or float(times.min()) < -problem.horizon - 1e-9:
-        raise ValueError(f"times must lie in [-horizon, 0] = [{-problem.horizon}, 0], got {times.tolist()}")
+        raise ValueError(
+            f"times must lie in [-horizon, 0] = [{-problem.horizon}, 0], got {times.tolist()}"
+        )
     out_times = torch.unique(times)  # sorted ascending
     plan = _Plan(problem, grid, settings)
     step = _make_step(plan, settings.integrator)
     if settings.compile:
-        step = _compiled(step, settings.torch_device())
+        step = _compiled(step)
 
     v = plan.v0
     dtype, device = v.dtype, v.device
@@ -292,4 +324,9 @@ def _progress(total: float, enabled: bool):
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, unit="sim s", desc="HJ solve", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+    return tqdm(
+        total=total,
+        unit="sim s",
+        desc="HJ solve",
+        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]",
+    )

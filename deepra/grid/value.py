@@ -96,7 +96,9 @@ class GridValue(ValueFunction):
             scale = 1.0 / a.spacing
             if a.stretch:
                 scale = scale / a.metric(a.to_computational(xi))
-            dpos_dx.append(torch.as_tensor(scale, dtype=torch.float64, device=xf.device).expand_as(pos))
+            dpos_dx.append(
+                torch.as_tensor(scale, dtype=torch.float64, device=xf.device).expand_as(pos)
+            )
             if a.periodic:
                 pos = torch.remainder(pos, a.n)
                 k0 = pos.floor().clamp(0, a.n - 1)

@@ -1,0 +1,41 @@
+# Is the cartpole ground truth converged? Solve the paper's problem at several resolutions
+# and axis layouts over a shorter horizon and compare the paper's x-theta slices
+# (xdot = thetadot = 0) on one common lattice.
+#
+#   python experiments/refinement_study.py                       # the committed study
+#   python experiments/refinement_study.py 'sizes=[21,31]' horizon=0.8
+defaults:
+  - _self_
+  - problem@base: cartpole
+
+horizon: 1.6
+slice_times: [-0.8, -1.6]
+# Each run: nodes per axis [x, theta, xdot, thetadot], sinh stretch of each axis around 0
+# (see deepra.grid.grid.Axis), and the half-widths of the xdot and thetadot axes.
+runs:
+  uniform_31:   {shape: [31, 31, 31, 31], stretch: [0, 0, 0, 0], vel_bounds: [10, 10]}
+  uniform_41:   {shape: [41, 41, 41, 41], stretch: [0, 0, 0, 0], vel_bounds: [10, 10]}
+  uniform_51:   {shape: [51, 51, 51, 51], stretch: [0, 0, 0, 0], vel_bounds: [10, 10]}  # the authors' grid
+  stretched_31: {shape: [31, 31, 31, 31], stretch: [0, 0, 4, 4], vel_bounds: [6, 8]}
+  stretched_51: {shape: [31, 31, 51, 51], stretch: [0, 0, 4, 4], vel_bounds: [6, 8]}
+  stretched_71: {shape: [31, 31, 71, 71], stretch: [0, 0, 4, 4], vel_bounds: [6, 8]}
+  xtheta_41:    {shape: [41, 41, 51, 51], stretch: [0, 0, 4, 4], vel_bounds: [6, 8]}
+  bounds_10:    {shape: [31, 31, 61, 61], stretch: [0, 0, 5.2, 4.2], vel_bounds: [10, 10]}  # same centre spacing as stretched_51
+reference: stretched_71                  # what the others are compared against
+lattice: 241                               # evaluation points per slice axis
+solver:
+  scheme: weno5
+  integrator: rk3
+  dissipation: local
+  cfl: 0.75
+  dtype: float32
+  device: auto
+  compile: true
+cache_dir: .cache/deepra
+results_dir: experiments/results/refinement
+
+hydra:
+  run:
+    dir: outputs/refinement_study/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false

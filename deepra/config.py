@@ -1,0 +1,27 @@
+"""Reading deepra's Hydra problem configs outside a Hydra app (benchmarks, scripts, tests)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+CONF_DIR = Path(os.environ.get("DEEPRA_CONF_DIR", Path(__file__).resolve().parents[1] / "conf"))
+
+
+def problem_config(name: str, conf_dir: str | os.PathLike | None = None) -> dict[str, Any]:
+    """The ``problem`` node selected by ``problem=<name>`` (defaults lists resolved), grid included."""
+    conf_dir = Path(conf_dir or CONF_DIR).resolve()
+    path = conf_dir / "problem" / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in path.parent.glob("*.yaml")) if path.parent.is_dir() else []
+        raise FileNotFoundError(f"no problem config {name!r} at {path}; known: {known}")
+    if GlobalHydra.instance().is_initialized():  # e.g. called from inside a Hydra app
+        GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
+        cfg = compose(config_name="solve_grid", overrides=[f"problem={name}"])
+    return OmegaConf.to_container(cfg.problem, resolve=True)
