@@ -51,6 +51,11 @@ def _hausdorff(a: np.ndarray, b: np.ndarray, dx: float, dth: float) -> float:
 
 @hydra.main(config_path="../conf", config_name="refinement_study", version_base=None)
 def main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+def run(cfg: DictConfig) -> list[dict]:
+    """Solve every configured run (cached), compare slices, write CSV/Markdown/PNG."""
     base = OmegaConf.to_container(cfg.base.problem, resolve=True)
     problem_cfg = {k: v for k, v in base.items() if k != "grid"}
     problem_cfg["horizon"] = float(cfg.horizon)
@@ -123,6 +128,7 @@ def main(cfg: DictConfig) -> None:
     _plot(masks, runs, cfg.slice_times, xs, ths, out_dir / "refinement.png")
     OmegaConf.save(cfg, out_dir / "config.yaml")
     print(f"wrote {out_dir}/refinement.csv, .md, .png")
+    return rows
 
 
 def _plot(masks, runs, slice_times, xs, ths, path: Path) -> None:
