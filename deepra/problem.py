@@ -90,33 +90,47 @@ _PROBLEM_KEYS = {"dynamics", "target", "failure", "horizon", "mode"}
 
 
 def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
-    """Build a problem from a plain config mapping (Hydra's ``problem`` node)."""
+    """Build a problem from a plain config mapping (Hydra's ``problem`` node).
+
+    Every error is a ``ValueError`` that names the problem (its ``name`` key, if any).
+    """
+    name = dict(cfg).get("name")
+    where = f"problem {name!r}" if name is not None else "problem config"
     cfg = {k: v for k, v in dict(cfg).items() if k not in ("grid", "name")}
     unknown = set(cfg) - _PROBLEM_KEYS
     if unknown:
         raise ValueError(
-            f"unknown problem key(s) {sorted(unknown)}; known: {sorted(_PROBLEM_KEYS)}"
+            f"{where}: unknown problem key(s) {sorted(unknown)}; known: {sorted(_PROBLEM_KEYS)}"
         )
     for key in ("dynamics", "failure", "horizon"):
         if key not in cfg:
-            raise ValueError(f"problem config is missing {key!r}")
-    dyn = dynamics_from_config(cfg["dynamics"])
-    target = cfg.get("target")
+            raise ValueError(f"{where}: problem config is missing {key!r}")
     mode = cfg.get("mode", "tube")
     try:
         mode = Mode(mode)
     except ValueError:
         raise ValueError(
-            f"unknown mode {mode!r}; expected one of {[m.value for m in Mode]}"
+            f"{where}: unknown mode {mode!r}; expected one of {[m.value for m in Mode]}"
         ) from None
-    return ReachAvoidProblem(
-        dynamics=dyn,
-        target=None if target is None else set_from_config(target, dyn.periodic_dims),
-        failure=set_from_config(cfg["failure"], dyn.periodic_dims),
-        horizon=float(cfg["horizon"]),
-        mode=mode,
-        config=_plain(cfg),
-    )
+    part = "dynamics"
+    try:
+        dyn = dynamics_from_config(cfg["dynamics"])
+        part = "target"
+        target = cfg.get("target")
+        target = None if target is None else set_from_config(target, dyn.periodic_dims)
+        part = "failure"
+        failure = set_from_config(cfg["failure"], dyn.periodic_dims)
+        part = "horizon"
+        return ReachAvoidProblem(
+            dynamics=dyn,
+            target=target,
+            failure=failure,
+            horizon=float(cfg["horizon"]),
+            mode=mode,
+            config=_plain(cfg),
+        )
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"{where}: {part}: {e}") from e
 
 
 def _plain(obj: Any) -> Any:

@@ -123,11 +123,12 @@ class Box(Set):
             if a is None:
                 continue
             xi = x[..., i]
-            centre, half = (a + b) / 2, (b - a) / 2
-            off = xi - centre
             if i in self.periodic:
-                off = torch.remainder(off + math.pi, 2 * math.pi) - math.pi
-            terms.append(half - off.abs())
+                centre, half = (a + b) / 2, (b - a) / 2
+                off = torch.remainder(xi - centre + math.pi, 2 * math.pi) - math.pi
+                terms.append(half - off.abs())
+            else:  # min of the two face distances: the same, and finite for an infinite bound
+                terms.append(torch.minimum(xi - a, b - xi))
         if not terms:
             return torch.full(x.shape[:-1], math.inf, dtype=x.dtype, device=x.device)
         return torch.stack(terms, -1).amin(-1)

@@ -111,6 +111,9 @@ def run(cfg: DictConfig) -> list[dict]:
                     "share_in_set": round(float(m.mean()), 5),
                     "iou_vs_reference": round(float((m & r).sum() / union) if union else 1.0, 4),
                     "hausdorff_vs_reference": round(_hausdorff(m, r, dx, dth), 4),
+                # share of the slice called safe here but unsafe by the reference, and back
+                "false_safe": round(float((m & ~r).mean()), 5),
+                "false_unsafe": round(float((~m & r).mean()), 5),
                     "solve_seconds": round(float(info[key]["seconds"]), 1),
                     "steps": info[key]["steps"],
                     "min_velocity_spacing": round(info[key]["min_vel_spacing"], 4),
