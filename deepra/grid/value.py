@@ -47,7 +47,7 @@ class GridValue(ValueFunction):
         self.metadata = dict(metadata or {})
         self.state_dim = grid.ndim
         self.horizon = float(-times[0]) if times.numel() else 0.0
-        self._flat = values.reshape(times.numel(), -1)
+        self._flat = {values.device: values.reshape(times.numel(), -1)}
         strides = [1] * grid.ndim
         for i in range(grid.ndim - 2, -1, -1):
             strides[i] = strides[i + 1] * grid.shape[i + 1]
@@ -108,7 +108,9 @@ class GridValue(ValueFunction):
             lo_idx.append(k0.long())
 
         k, wt, tdt = self._time_bracket(tf)
-        flat = self._flat.to(xf.device)
+        if xf.device not in self._flat:  # copy the table to a new device once, not per call
+            self._flat[xf.device] = next(iter(self._flat.values())).to(xf.device)
+        flat = self._flat[xf.device]
         nt = flat.shape[0]
         k1 = (k + 1).clamp(max=nt - 1)
         val = torch.zeros_like(outside)
