@@ -161,7 +161,7 @@ class _Plan:
         # CFL: the bound is time-invariant for these dynamics, so the step is computed once.
         rate = torch.zeros(grid.shape, dtype=torch.float64)
         for i, a in enumerate(grid.axes):
-            local_h = a.metric(a.xi_nodes()) * a.spacing if a.stretch else torch.tensor(a.spacing)
+            local_h = a.metric(a.xi_nodes()) * a.spacing if a.stretch else torch.tensor(a.spacing, dtype=torch.float64)
             shape = [1] * n
             shape[i] = -1
             rate = rate + alpha[..., i] / local_h.reshape(shape if local_h.ndim else [1] * n)

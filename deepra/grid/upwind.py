@@ -80,8 +80,12 @@ def _weno5_side(v1: Tensor, v2: Tensor, v3: Tensor, v4: Tensor, v5: Tensor) -> T
     s1 = (13 / 12) * (v1 - 2 * v2 + v3) ** 2 + 0.25 * (v1 - 4 * v2 + 3 * v3) ** 2
     s2 = (13 / 12) * (v2 - 2 * v3 + v4) ** 2 + 0.25 * (v2 - v4) ** 2
     s3 = (13 / 12) * (v3 - 2 * v4 + v5) ** 2 + 0.25 * (3 * v3 - 4 * v4 + v5) ** 2
-    e1, e2, e3 = (s1 + WENO_EPS) ** 2, (s2 + WENO_EPS) ** 2, (s3 + WENO_EPS) ** 2
-    # weights c_k / e_k over a common denominator: one division instead of four
+    # Weights c_k / (s_k + eps)^2 over a common denominator: two divisions instead of four.
+    # The (s_k + eps) are first scaled by their sum so that the products stay in [0, 1] and
+    # cannot overflow float32 at steep kinks; the largest scaled term is >= 1/3, so the
+    # denominator never underflows either.
+    r = 1.0 / (s1 + s2 + s3 + 3 * WENO_EPS)
+    e1, e2, e3 = ((s1 + WENO_EPS) * r) ** 2, ((s2 + WENO_EPS) * r) ** 2, ((s3 + WENO_EPS) * r) ** 2
     a1, a2, a3 = 0.1 * (e2 * e3), 0.6 * (e1 * e3), 0.3 * (e1 * e2)
     p1 = v1 * (1 / 3) - v2 * (7 / 6) + v3 * (11 / 6)
     p2 = v2 * (-1 / 6) + v3 * (5 / 6) + v4 * (1 / 3)

@@ -565,12 +565,6 @@ def test_cfl_time_step_is_the_stated_bound():
     assert gv.metadata["steps"] == math.ceil(0.5 / want - 1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="solver.py builds the CFL spacing with torch.tensor(a.spacing), i.e. in float32, so "
-    "max_dt is ~2e-8 relative too small (0.0209302321 vs 0.0209302326); harmless for stability "
-    "but steps differ from hj_reachability's (the ~1e-9 float64 gaps in the cross-checks)",
-)
 def test_cfl_time_step_is_computed_in_float64():
     prob = ReachAvoidProblem(DoubleIntegrator(1.0, 0.3), DI_TARGET, DI_FAILURE, 0.5, "tube")
     grid = Grid.from_bounds([-3.0, -3.0], [3.0, 3.0], [51, 51])

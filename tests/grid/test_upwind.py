@@ -159,13 +159,6 @@ def test_one_sided_derivatives_are_upwind():
         assert left[j] < 0 < right[j], name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="upwind.py's WENO5 'one division per side' (commit f56494b) forms products of two "
-    "(beta + eps)^2 terms, which overflow float32 once second differences of the divided "
-    "differences reach ~1e4 (a kink of slope +-1e4 per unit xi); the weights c_k / (beta_k + "
-    "eps)^2 it replaced stay finite. float64 and smoother data are unaffected.",
-)
 def test_weno5_float32_stays_finite_on_steep_kinks():
     x = torch.linspace(-0.1, 0.1, 41, dtype=torch.float64)
     h = float(x[1] - x[0])
