@@ -15,6 +15,9 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
+from omegaconf import OmegaConf
+
+from deepra.grid.grid import Grid
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -158,3 +161,14 @@ def test_command_line_entry_point(tmp_path):
     assert (tmp_path / "out" / "zero_level_sets.png").is_file()
     assert (tmp_path / "out" / "zero_level_sets.csv").is_file()
     assert list((tmp_path / "cache").glob("grid-*.pt"))
+
+
+def test_resolved_cartpole_config_is_the_paper_problem_on_another_grid():
+    paper = _compose(["problem=cartpole"]).problem
+    resolved = _compose(["problem=cartpole_resolved"]).problem
+    for key in ("dynamics", "target", "failure", "horizon", "mode"):
+        assert resolved[key] == paper[key], key
+    grid = Grid.from_config(OmegaConf.to_container(resolved.grid, resolve=True))
+    assert grid.shape == (51, 51, 51, 51) and grid.periodic_dims == (1,)
+    # the target's xdot half-width 0.1 spans more than one cell, unlike the paper's 0.4 spacing
+    assert grid.axes[2].min_spacing() < 0.15 and grid.axes[3].min_spacing() < 0.2
