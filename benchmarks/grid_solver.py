@@ -37,56 +37,21 @@ def run_deepra(problem, grid, horizon: float, compile: bool = True):
 
 
 def run_hj(problem, grid: Grid, horizon: float):
-    import hj_reachability as hj
     import jax
-    import jax.numpy as jnp
 
-    dyn = problem.dynamics
+    from deepra.crosscheck import HJCartPole, hj_solve
 
-    class HJCartPole(hj.ControlAndDisturbanceAffineDynamics):
-        def __init__(self):
-            super().__init__(
-                "max",
-                "min",
-                hj.sets.Box(jnp.array(dyn.u_lo.tolist()), jnp.array(dyn.u_hi.tolist())),
-                hj.sets.Box(jnp.array(dyn.d_lo.tolist()), jnp.array(dyn.d_hi.tolist())),
-            )
-
-        def open_loop_dynamics(self, state, time):
-            _, th, xd, thd = state
-            s, c = jnp.sin(th), jnp.cos(th)
-            den = dyn.M + dyn.m * s**2
-            xdd = dyn.m * s * (dyn.l * thd**2 - dyn.g * c) / den
-            thdd = ((dyn.M + dyn.m) * dyn.g * s - dyn.m * dyn.l * thd**2 * s * c) / (dyn.l * den)
-            return jnp.array([xd, thd, xdd, thdd])
-
-        def control_jacobian(self, state, time):
-            th = state[1]
-            s, c = jnp.sin(th), jnp.cos(th)
-            den = dyn.M + dyn.m * s**2
-            return jnp.array([[0.0], [0.0], [dyn.gear / den], [-dyn.gear * c / (dyn.l * den)]])
-
-        def disturbance_jacobian(self, state, time):
-            return jnp.eye(4)
-
-    hj_grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
-        hj.sets.Box(np.array(grid.lo), np.array(grid.hi)),
-        grid.shape,
-        periodic_dims=grid.periodic_dims,
-    )
-    states = torch.tensor(np.array(hj_grid.states), dtype=torch.float64)
-    l = jnp.asarray(problem.target_function(states).numpy(), dtype=jnp.float32)
-    g = jnp.asarray(problem.safety_function(states).numpy(), dtype=jnp.float32)
-    v0 = jnp.minimum(l, g)
-    settings = hj.SolverSettings.with_accuracy(
-        "very_high", value_postprocessor=lambda t, v: jnp.minimum(jnp.maximum(v, l), g)
-    )
+    d = problem.dynamics
+    hj_dyn = HJCartPole(d.M, d.m, d.l, d.g, d.gear, d.d_hi.tolist())
     t0 = time.perf_counter()
-    out = hj.solve(
-        settings, HJCartPole(), hj_grid, jnp.array([0.0, -horizon]), v0, progress_bar=False
-    )
+    out = hj_solve(problem, grid, hj_dyn, [-horizon, 0.0], "very_high", dtype=np.float32)
     out = jax.block_until_ready(out)
-    return np.asarray(out[-1]), time.perf_counter() - t0
+    return np.asarray(out[0]), time.perf_counter() - t0
+
+
+def compare(name: str, v: np.ndarray, ref: np.ndarray) -> str:
+    agree = float(np.mean(np.sign(v) == np.sign(ref)))
+    return f"{name}: sign agreement {100 * agree:.3f}% of nodes, max |dV| = {np.abs(v - ref).max():.3e}"
 
 
 def main() -> None:
@@ -97,6 +62,11 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=3.2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--skip-hj", action="store_true")
+    ap.add_argument(
+        "--no-reference",
+        action="store_true",
+        help="skip the float64 deepra solve that both float32 answers are compared with",
+    )
     ap.add_argument("--paper", action="store_true", help="also time the paper's 51^4, 10 s solve")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -118,14 +88,19 @@ def main() -> None:
         v_hj, t_hj = run_hj(problem, grid, args.horizon)
         upd_hj = grid.num_nodes * steps * 3 / t_hj
         v = gv.values[0].numpy()
-        agree = float(np.mean(np.sign(v) == np.sign(v_hj)))
         print(
             f"hj_reachability {t_hj:8.1f} s  ~{steps} steps  {upd_hj / 1e6:7.1f} M node-updates/s  peak RSS {peak_rss_gb():.2f} GB (process)"
         )
         print(f"time ratio deepra / hj_reachability = {t_deepra / t_hj:.3f}  (target <= 0.8)")
-        print(
-            f"answers: sign agreement {100 * agree:.3f}% of nodes, max |dV| = {np.abs(v - v_hj).max():.3e}"
-        )
+        print(compare("deepra vs hj_reachability (both float32)", v, v_hj))
+        if not args.no_reference:
+            # float32 round-off is amplified by WENO's nonlinear weights near steep fronts; a
+            # float64 solve shows how far each float32 answer is from the same scheme's exact one.
+            settings64 = SolverSettings.with_accuracy("very_high", dtype="float64")
+            ref = solve(problem, grid, [-args.horizon, 0.0], settings64, progress=False)
+            ref = ref.values[0].numpy()
+            print(compare("deepra float32 vs deepra float64", v, ref))
+            print(compare("hj_reachability float32 vs deepra float64", v_hj, ref))
     if args.paper:
         cfg = problem_config("cartpole")
         problem = problem_from_config(cfg)

@@ -30,6 +30,7 @@ runs:
   # stretched_31x31_51x51
   bounds10_31x31_61x61:  {shape: [31, 31, 61, 61], stretch: [0, 0, 5.2, 4.2], vel_bounds: [10, 10]}
 reference: stretched_51x51_71x71       # the finest solve; the others are compared with it
+highlight: [uniform_51, stretched_51x51_51x51, stretched_51x51_71x71]   # drawn in colour
 lattice: 241                               # evaluation points per slice axis
 solver:
   scheme: weno5

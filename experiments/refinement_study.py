@@ -111,9 +111,9 @@ def run(cfg: DictConfig) -> list[dict]:
                     "share_in_set": round(float(m.mean()), 5),
                     "iou_vs_reference": round(float((m & r).sum() / union) if union else 1.0, 4),
                     "hausdorff_vs_reference": round(_hausdorff(m, r, dx, dth), 4),
-                # share of the slice called safe here but unsafe by the reference, and back
-                "false_safe": round(float((m & ~r).mean()), 5),
-                "false_unsafe": round(float((~m & r).mean()), 5),
+                    # share of the slice called safe here but unsafe by the reference, and back
+                    "false_safe": round(float((m & ~r).mean()), 5),
+                    "false_unsafe": round(float((~m & r).mean()), 5),
                     "solve_seconds": round(float(info[key]["seconds"]), 1),
                     "steps": info[key]["steps"],
                     "min_velocity_spacing": round(info[key]["min_vel_spacing"], 4),
@@ -128,41 +128,48 @@ def run(cfg: DictConfig) -> list[dict]:
         fh.write("| " + " | ".join(rows[0]) + " |\n|" + "---|" * len(rows[0]) + "\n")
         for r in rows:
             fh.write("| " + " | ".join(str(v) for v in r.values()) + " |\n")
-    _plot(masks, runs, cfg.slice_times, xs, ths, out_dir / "refinement.png")
+    highlight = [h for h in cfg.get("highlight", []) if h in runs] or [ref]
+    _plot(masks, runs, highlight, cfg.slice_times, xs, ths, out_dir / "refinement.png")
     OmegaConf.save(cfg, out_dir / "config.yaml")
     print(f"wrote {out_dir}/refinement.csv, .md, .png")
     return rows
 
 
-def _plot(masks, runs, slice_times, xs, ths, path: Path) -> None:
+def _plot(masks, runs, highlight, slice_times, xs, ths, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(
-        1, len(slice_times), figsize=(5.5 * len(slice_times), 4.5), squeeze=False
+        1, len(slice_times), figsize=(5.5 * len(slice_times), 5.0), squeeze=False
     )
-    cmap = plt.get_cmap("tab10")
+    colours = dict(
+        zip(highlight, ["tab:red", "tab:blue", "black", "tab:green", "tab:orange"], strict=False)
+    )
     for j, t in enumerate(slice_times):
         ax = axes[0, j]
-        for i, key in enumerate(runs):
+        for key in [k for k in runs if k not in colours] + [k for k in runs if k in colours]:
+            c, lw = (colours[key], 2.0) if key in colours else ("0.7", 0.8)
             ls = "--" if key.startswith("uniform") else "-"
             ax.contour(
                 xs,
                 ths,
                 masks[key][t].T.astype(float),
                 levels=[0.5],
-                colors=[cmap(i)],
+                colors=[c],
+                linewidths=lw,
                 linestyles=ls,
             )
-            ax.plot([], [], color=cmap(i), ls=ls, label=key)
+            if j == 0 and key in colours:
+                ax.plot([], [], color=c, lw=lw, ls=ls, label=key)
         ax.set_title(f"t = {t:g} s (xdot = thetadot = 0)")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("theta [rad]")
-    axes[0, -1].legend(fontsize=8, loc="upper right")
-    fig.suptitle("Zero level set of V across resolutions")
-    fig.tight_layout()
+    axes[0, 0].plot([], [], color="0.7", lw=0.8, label="other runs")
+    fig.legend(loc="lower center", ncol=4, fontsize=9, frameon=False)
+    fig.suptitle("Zero level set of V across resolutions (inside: V >= 0)")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

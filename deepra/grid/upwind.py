@@ -80,13 +80,11 @@ def _weno5_side(v1: Tensor, v2: Tensor, v3: Tensor, v4: Tensor, v5: Tensor) -> T
     s1 = (13 / 12) * (v1 - 2 * v2 + v3) ** 2 + 0.25 * (v1 - 4 * v2 + 3 * v3) ** 2
     s2 = (13 / 12) * (v2 - 2 * v3 + v4) ** 2 + 0.25 * (v2 - v4) ** 2
     s3 = (13 / 12) * (v3 - 2 * v4 + v5) ** 2 + 0.25 * (3 * v3 - 4 * v4 + v5) ** 2
-    # Weights c_k / (s_k + eps)^2 over a common denominator: two divisions instead of four.
-    # The (s_k + eps) are first scaled by their sum so that the products stay in [0, 1] and
-    # cannot overflow float32 at steep kinks; the largest scaled term is >= 1/3, so the
-    # denominator never underflows either.
-    r = 1.0 / (s1 + s2 + s3 + 3 * WENO_EPS)
-    e1, e2, e3 = ((s1 + WENO_EPS) * r) ** 2, ((s2 + WENO_EPS) * r) ** 2, ((s3 + WENO_EPS) * r) ** 2
-    a1, a2, a3 = 0.1 * (e2 * e3), 0.6 * (e1 * e3), 0.3 * (e1 * e2)
+    # Plain c_k / (s_k + eps)^2 weights: they cannot overflow float32 at steep kinks, and
+    # compiled they are as fast as any one-division rewrite measured (benchmarks/).
+    a1 = 0.1 / (s1 + WENO_EPS) ** 2
+    a2 = 0.6 / (s2 + WENO_EPS) ** 2
+    a3 = 0.3 / (s3 + WENO_EPS) ** 2
     p1 = v1 * (1 / 3) - v2 * (7 / 6) + v3 * (11 / 6)
     p2 = v2 * (-1 / 6) + v3 * (5 / 6) + v4 * (1 / 3)
     p3 = v3 * (1 / 3) + v4 * (5 / 6) - v5 * (1 / 6)

@@ -31,9 +31,8 @@ import torch
 
 jax.config.update("jax_enable_x64", True)  # hj in float64: the reference must be the tight one
 
-import hj_reachability as hj  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 
+from deepra.crosscheck import HJCartPole, HJDoubleIntegrator, hj_solve  # noqa: E402
 from deepra.dynamics import CartPole, ControlAffineDynamics, DoubleIntegrator  # noqa: E402
 from deepra.grid import Grid, SolverSettings, solve  # noqa: E402
 from deepra.problem import ReachAvoidProblem  # noqa: E402
@@ -331,81 +330,7 @@ def test_rotating_the_target_across_the_seam_rotates_the_answer():
 
 
 # --- hj_reachability cross-checks ---------------------------------------------------------------
-class HJDoubleIntegrator(hj.ControlAndDisturbanceAffineDynamics):
-    def __init__(self, u_max, d_max):
-        super().__init__(
-            "max",
-            "min",
-            hj.sets.Box(jnp.array([-u_max]), jnp.array([u_max])),
-            hj.sets.Box(jnp.array([-d_max]), jnp.array([d_max])),
-        )
-
-    def open_loop_dynamics(self, state, time):
-        return jnp.array([state[1], 0.0])
-
-    def control_jacobian(self, state, time):
-        return jnp.array([[0.0], [1.0]])
-
-    def disturbance_jacobian(self, state, time):
-        return jnp.array([[0.0], [1.0]])
-
-
 AUTHORS_DBAR = np.array([0.02, 0.02, 0.05, 0.05])
-
-
-class HJCartPole(hj.ControlAndDisturbanceAffineDynamics):
-    """REFERENCE.md's tip-mass cartpole, written again for hj_reachability."""
-
-    M, m, l, g, gear = 1.0, 0.1, 1.0, 9.81, 10.0
-
-    def __init__(self):
-        super().__init__(
-            "max",
-            "min",
-            hj.sets.Box(jnp.array([-1.0]), jnp.array([1.0])),
-            hj.sets.Box(jnp.asarray(-AUTHORS_DBAR), jnp.asarray(AUTHORS_DBAR)),
-        )
-
-    def open_loop_dynamics(self, state, time):
-        _, th, xd, thd = state
-        s, c = jnp.sin(th), jnp.cos(th)
-        den = self.M + self.m * s**2
-        xdd = self.m * s * (self.l * thd**2 - self.g * c) / den
-        thdd = ((self.M + self.m) * self.g * s - self.m * self.l * thd**2 * s * c) / (self.l * den)
-        return jnp.array([xd, thd, xdd, thdd])
-
-    def control_jacobian(self, state, time):
-        s, c = jnp.sin(state[1]), jnp.cos(state[1])
-        den = self.M + self.m * s**2
-        return jnp.array([[0.0], [0.0], [self.gear / den], [-self.gear * c / (self.l * den)]])
-
-    def disturbance_jacobian(self, state, time):
-        return jnp.eye(4)
-
-
-def hj_solve(problem, grid, hj_dynamics, times, accuracy="very_high"):
-    """The same problem in hj_reachability: initial values and obstacles from deepra's sets."""
-    X = grid.states(torch.float64)
-    assert grid.ndim == X.shape[-1]
-    domain = hj.sets.Box(jnp.array(grid.lo), jnp.array(grid.hi))
-    hgrid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
-        domain, grid.shape, periodic_dims=grid.periodic_dims
-    )
-    np.testing.assert_allclose(np.asarray(hgrid.states), X.numpy(), atol=1e-14)  # same nodes
-    g = jnp.asarray(problem.safety_function(X).numpy())
-    if problem.mode.value == "avoid":
-        v0, post = g, (lambda t, v: jnp.minimum(v, g))
-    else:
-        l = jnp.asarray(problem.target_function(X).numpy())
-        v0 = jnp.minimum(l, g)
-        if problem.mode.value == "tube":
-            post = lambda t, v: jnp.minimum(jnp.maximum(v, l), g)  # noqa: E731
-        else:
-            post = lambda t, v: jnp.minimum(v, g)  # noqa: E731
-    st = hj.SolverSettings.with_accuracy(accuracy, value_postprocessor=post)
-    hj_times = jnp.array(sorted(times, reverse=True))  # hj marches from t = 0 backwards
-    out = hj.solve(st, hj_dynamics, hgrid, hj_times, v0, progress_bar=False)
-    return np.asarray(out)[::-1]  # ascending times, like GridValue
 
 
 DI_TARGET = Box((0.5, -0.5), (1.5, 0.5))
