@@ -76,7 +76,16 @@ class ControlAffineDynamics:
     def disturbance_dim(self) -> int:
         return self.d_lo.numel()
 
-    def _box(self, lo: Tensor, hi: Tensor, like: Tensor) -> tuple[Tensor, Tensor]:
+    def control_box(self, like: Tensor) -> tuple[Tensor, Tensor]:
+        """Centre and half-width of the control box, in ``like``'s dtype and device."""
+        return self._centre_radius(self.u_lo, self.u_hi, like)
+
+    def disturbance_box(self, like: Tensor) -> tuple[Tensor, Tensor]:
+        """Centre and half-width of the disturbance box, in ``like``'s dtype and device."""
+        return self._centre_radius(self.d_lo, self.d_hi, like)
+
+    @staticmethod
+    def _centre_radius(lo: Tensor, hi: Tensor, like: Tensor) -> tuple[Tensor, Tensor]:
         lo = lo.to(dtype=like.dtype, device=like.device)
         hi = hi.to(dtype=like.dtype, device=like.device)
         return (hi + lo) / 2, (hi - lo) / 2
@@ -105,8 +114,8 @@ class ControlAffineDynamics:
         x = self.check_state(x)
         su = (p.unsqueeze(-2) @ self.G(x)).squeeze(-2)
         sd = (p.unsqueeze(-2) @ self.D(x)).squeeze(-2)
-        cu, ru = self._box(self.u_lo, self.u_hi, x)
-        cd, rd = self._box(self.d_lo, self.d_hi, x)
+        cu, ru = self.control_box(x)
+        cd, rd = self.disturbance_box(x)
         return (
             (p * self.f0(x)).sum(-1)
             + (su * cu + su.abs() * ru).sum(-1)
@@ -117,14 +126,14 @@ class ControlAffineDynamics:
         """``argmax_u p . G(x) u`` over the box (the box centre where the switch is zero)."""
         x = self.check_state(x)
         su = (p.unsqueeze(-2) @ self.G(x)).squeeze(-2)
-        cu, ru = self._box(self.u_lo, self.u_hi, x)
+        cu, ru = self.control_box(x)
         return cu + ru * torch.sign(su)
 
     def optimal_disturbance(self, x: Tensor, p: Tensor) -> Tensor:
         """``argmin_d p . D(x) d`` over the box."""
         x = self.check_state(x)
         sd = (p.unsqueeze(-2) @ self.D(x)).squeeze(-2)
-        cd, rd = self._box(self.d_lo, self.d_hi, x)
+        cd, rd = self.disturbance_box(x)
         return cd - rd * torch.sign(sd)
 
     def dissipation_bound(self, x: Tensor) -> Tensor:
@@ -134,8 +143,8 @@ class ControlAffineDynamics:
         what Lax-Friedrichs dissipation and the CFL condition need.
         """
         x = self.check_state(x)
-        cu, ru = self._box(self.u_lo, self.u_hi, x)
-        cd, rd = self._box(self.d_lo, self.d_hi, x)
+        cu, ru = self.control_box(x)
+        cd, rd = self.disturbance_box(x)
         G, Dm = self.G(x), self.D(x)
         centre = (
             self.f0(x) + (G @ cu.unsqueeze(-1)).squeeze(-1) + (Dm @ cd.unsqueeze(-1)).squeeze(-1)

@@ -145,8 +145,8 @@ class _Plan:
                 self.inv_metric.append(1.0)
 
         f0, G, Dm = dyn.f0(x), dyn.G(x), dyn.D(x)
-        cu, ru = dyn._box(dyn.u_lo, dyn.u_hi, x)
-        cd, rd = dyn._box(dyn.d_lo, dyn.d_hi, x)
+        cu, ru = dyn.control_box(x)
+        cd, rd = dyn.disturbance_box(x)
         self.f0 = [cast(_reduce(f0[..., i])) for i in range(n)]
         self.G = [[cast(_reduce(G[..., i, j])) for i in range(n)] for j in range(m)]
         self.Dm = [[cast(_reduce(Dm[..., i, j])) for i in range(n)] for j in range(k)]
@@ -161,7 +161,11 @@ class _Plan:
         # CFL: the bound is time-invariant for these dynamics, so the step is computed once.
         rate = torch.zeros(grid.shape, dtype=torch.float64)
         for i, a in enumerate(grid.axes):
-            local_h = a.metric(a.xi_nodes()) * a.spacing if a.stretch else torch.tensor(a.spacing, dtype=torch.float64)
+            local_h = (
+                a.metric(a.xi_nodes()) * a.spacing
+                if a.stretch
+                else torch.tensor(a.spacing, dtype=torch.float64)
+            )
             shape = [1] * n
             shape[i] = -1
             rate = rate + alpha[..., i] / local_h.reshape(shape if local_h.ndim else [1] * n)
