@@ -172,6 +172,10 @@ runs:
     - 10
     - 10
 reference: stretched_51x51_71x71
+highlight:
+- uniform_51
+- stretched_51x51_51x51
+- stretched_51x51_71x71
 lattice: 241
 solver:
   scheme: weno5
