@@ -13,6 +13,8 @@ $(STAMP): pyproject.toml
 	# torch first, pinned: a bare `torch` would pull a multi-GB CUDA build.
 	$(BIN)/python -m pip install -q torch==2.13.0
 	$(BIN)/python -m pip install -q -e '.[test]'
+	# Headless MuJoCo rendering (EGL via Mesa); best effort: render tests skip without it.
+	dpkg -s libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq --no-install-recommends libegl1 libegl-mesa0 libgl1-mesa-dri) || echo "warning: no EGL; rendering tests will skip"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -31,6 +33,7 @@ refine: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/grid_solver.py $(ARGS)
+	$(BIN)/python benchmarks/env_speed.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks

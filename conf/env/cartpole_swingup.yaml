@@ -1,0 +1,13 @@
+# @package _global_
+# The paper's swing-up environment on the modified cartpole (REFERENCE.md). Masses, pole
+# length, gravity and gear come from the problem config's dynamics node, so the MuJoCo
+# model and the analytic model the filter uses are built from the same numbers.
+env:
+  id: deepra/CartpoleSwingup-v0
+  problem: cartpole          # conf/problem/<name>.yaml: dynamics, target and failure sets
+  timestep: 0.01             # s, one env step = one MuJoCo RK4 step
+  slider_range: 1.8          # m, the rail's travel (a joint limit in MuJoCo)
+  episode_steps: 1500        # 15 s episodes, ended by truncation, never termination
+  reward_steps: 1000         # info["reward_first_10s"] sums the first 10 s, as in the paper
+  start: target              # target: uniform in the target box (the authors' code) | hanging: dm_control's centred start
+  no_reset: false            # true: each episode starts where the previous one ended (SAC-RACBF-noreset)

@@ -1,0 +1,284 @@
+"""The paper's cartpole swing-up as a gymnasium environment on the modified MuJoCo model.
+
+Observation ``[x, cos th, sin th, xdot, thetadot]`` (dm_control's), action ``u in [-1, 1]``
+(force ``gear * u``), dm_control's smooth swing-up reward, 15 s episodes that end by
+truncation. ``info`` carries the reach-avoid bookkeeping of the paper: the state ``z``
+(theta wrapped to ``[-pi, pi)``), ``l`` and ``g`` with ``in_target = l >= 0`` and
+``unsafe = g < 0``, the time to go, and the reward over the first 10 s.
+
+Actions outside ``[-1, 1]`` are clipped (``info["action_clipped"]`` says so; the reward
+uses the clipped action, which is what the simulator applies). NaN or infinite actions
+and actions of the wrong shape raise ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from omegaconf import OmegaConf
+
+from deepra.config import CONF_DIR, problem_config
+from deepra.envs.model import CartPoleParams
+from deepra.envs.rewards import swingup_reward
+from deepra.envs.scalar_sets import compile_set
+from deepra.problem import ReachAvoidProblem, problem_from_config
+from deepra.sets import Box
+
+TWO_PI = 2 * math.pi
+STARTS = ("target", "hanging")
+# MuJoCo resets mjData itself (with a warning) when the state blows up; counting these
+# warnings is how a step notices, instead of silently continuing from qpos0.
+_BAD = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+def env_config(name: str = "cartpole_swingup", conf_dir: str | Path | None = None) -> dict:
+    """The ``env`` node of ``conf/env/<name>.yaml``."""
+    path = Path(conf_dir or CONF_DIR) / "env" / f"{name}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no env config {name!r} at {path}")
+    return OmegaConf.to_container(OmegaConf.load(path).env, resolve=True)
+
+
+def wrap_angle(th: float) -> float:
+    """``theta`` on ``[-pi, pi)``."""
+    return (th + math.pi) % TWO_PI - math.pi
+
+
+class CartpoleSwingupEnv(gym.Env):
+    """Swing-up on the modified cartpole; keyword arguments override the env config."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(
+        self,
+        config: str | Mapping[str, Any] = "cartpole_swingup",
+        *,
+        problem: str | Mapping[str, Any] | None = None,
+        timestep: float | None = None,
+        slider_range: float | None = None,
+        episode_steps: int | None = None,
+        reward_steps: int | None = None,
+        start: str | None = None,
+        no_reset: bool | None = None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        draw_regions: bool = True,
+    ) -> None:
+        cfg = dict(env_config(config) if isinstance(config, str) else config)
+        given = dict(
+            problem=problem,
+            timestep=timestep,
+            slider_range=slider_range,
+            episode_steps=episode_steps,
+            reward_steps=reward_steps,
+            start=start,
+            no_reset=no_reset,
+        )
+        cfg.update({k: v for k, v in given.items() if v is not None})
+        if cfg["start"] not in STARTS:
+            raise ValueError(f"start must be one of {STARTS}, got {cfg['start']!r}")
+        if int(cfg["episode_steps"]) < 1 or int(cfg["reward_steps"]) < 0:
+            raise ValueError("episode_steps must be >= 1 and reward_steps >= 0")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.config = cfg
+        self.render_mode = render_mode
+        self._size = (int(height), int(width))
+        self.draw_regions = draw_regions
+        self._regions = None  # computed at the first render
+
+        pcfg = cfg["problem"]
+        pcfg = problem_config(pcfg) if isinstance(pcfg, str) else dict(pcfg)
+        self.problem: ReachAvoidProblem = problem_from_config(pcfg)
+        # The MJCF is built from the problem's own CartPole: one set of numbers for both.
+        self.params = CartPoleParams.from_dynamics(
+            self.problem.dynamics, timestep=cfg["timestep"], slider_range=cfg["slider_range"]
+        )
+        self.model = self.params.build()
+        self.data = mujoco.MjData(self.model)
+        self._l = compile_set(self.problem.target) if self.problem.target is not None else None
+        self._s_fail = compile_set(self.problem.failure)
+        self._target_box = self._start_box(pcfg.get("grid"))
+
+        self.dt = self.params.timestep
+        self.episode_steps = int(cfg["episode_steps"])
+        self.reward_steps = int(cfg["reward_steps"])
+        self.start = cfg["start"]
+        self.no_reset = bool(cfg["no_reset"])
+
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        hi = np.array([np.inf, 1.0, 1.0, np.inf, np.inf], dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-hi, hi, dtype=np.float32)
+
+        self._steps = 0
+        self._reward_10s = 0.0
+        self._z: tuple[float, float, float, float] | None = None  # None: never reset
+        self.forced_resets = 0
+        self._renderer: mujoco.Renderer | None = None
+
+    # --- start states ---------------------------------------------------------------
+    def _start_box(self, grid: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """Bounds of the uniform start: the target box, grid bounds where it is unbounded."""
+        t = self.problem.target
+        if t is None:
+            return None
+        if not isinstance(t, Box):
+            raise ValueError(f"start 'target' needs a box target, got {type(t).__name__}")
+        glo = (grid or {}).get("lo", [None] * 4)
+        ghi = (grid or {}).get("hi", [None] * 4)
+        lo = [a if a is not None else g for a, g in zip(t.lo, glo, strict=True)]
+        hi = [a if a is not None else g for a, g in zip(t.hi, ghi, strict=True)]
+        if any(v is None for v in lo + hi):
+            raise ValueError("the target box is unbounded in a coordinate the grid does not bound")
+        lo, hi = np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
+        r = self.params.slider_range
+        if lo[0] < -r or hi[0] > r:
+            raise ValueError(f"the target's x range [{lo[0]}, {hi[0]}] leaves the rail +-{r}")
+        return lo, hi
+
+    def _sample_start(self) -> tuple[float, float, float, float]:
+        rng = self.np_random
+        if self.start == "hanging":  # dm_control's swing-up: centred, hanging, tiny noise
+            x, th, xd, thd = 0.01 * rng.standard_normal(4)
+            th += math.pi
+        else:
+            if self._target_box is None:
+                raise ValueError("start 'target' needs a problem with a target set")
+            x, th, xd, thd = rng.uniform(*self._target_box)
+        return float(x), wrap_angle(float(th)), float(xd), float(thd)
+
+    def check_state(self, z: Any) -> tuple[float, float, float, float]:
+        """A valid start state ``[x, theta, xdot, thetadot]``: finite, cart on the rail."""
+        arr = np.asarray(z, dtype=np.float64)
+        if arr.shape != (4,):
+            raise ValueError(f"state must be [x, theta, xdot, thetadot], got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"state must be finite, got {arr.tolist()}")
+        r = self.params.slider_range
+        if abs(arr[0]) > r:
+            raise ValueError(f"state x = {arr[0]} is off the rail [-{r}, {r}]")
+        x, th, xd, thd = arr.tolist()
+        return x, wrap_angle(th), xd, thd
+
+    # --- gymnasium API ----------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: at ``options["state"]`` if given; in no-reset mode where the
+        last one ended (a state off the rail forces a real reset, counted in
+        ``info["forced_resets"]``); otherwise a fresh start. A seed always starts fresh."""
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"state"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['state']")
+        if options.get("state") is not None:
+            z, kind = self.check_state(options["state"]), "given"
+        elif self.no_reset and seed is None and self._z is not None:
+            try:
+                z, kind = self.check_state(self._z), "continued"
+            except ValueError:
+                self.forced_resets += 1
+                z, kind = self._sample_start(), "forced"
+        else:
+            z, kind = self._sample_start(), "fresh"
+
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[:] = z[:2]
+        d.qvel[:] = z[2:]
+        mujoco.mj_forward(self.model, d)
+        self._bad = sum(d.warning[w].number for w in _BAD)
+        self._steps, self._reward_10s, self._z = 0, 0.0, z
+        info = self._info(z)
+        info["reset_kind"] = kind
+        return self._obs(z), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._z is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (1,):
+            raise ValueError(f"action must have shape (1,), got {a.shape}")
+        u = float(a[0])
+        if not math.isfinite(u):
+            raise ValueError(f"action must be finite, got {u}")
+        clipped = u > 1.0 or u < -1.0
+        if clipped:
+            u = 1.0 if u > 1.0 else -1.0
+
+        d = self.data
+        d.ctrl[0] = u
+        mujoco.mj_step(self.model, d)
+        bad = sum(d.warning[w].number for w in _BAD)
+        if bad != self._bad:
+            raise RuntimeError(f"MuJoCo reported an unstable state after {self._steps} steps")
+        x, th = d.qpos.tolist()
+        xd, thd = d.qvel.tolist()
+        z = (x, wrap_angle(th), xd, thd)
+        self._z = z
+
+        reward = swingup_reward(x, math.cos(th), thd, u)
+        if self._steps < self.reward_steps:
+            self._reward_10s += reward
+        self._steps += 1
+        info = self._info(z)
+        info["action_clipped"] = clipped
+        truncated = self._steps >= self.episode_steps
+        return self._obs(z), reward, False, truncated, info
+
+    def _obs(self, z: Sequence[float]) -> np.ndarray:
+        x, th, xd, thd = z
+        return np.array([x, math.cos(th), math.sin(th), xd, thd], dtype=np.float32)
+
+    def _info(self, z: tuple[float, float, float, float]) -> dict[str, Any]:
+        g = -self._s_fail(z)
+        lv = self._l(z) if self._l is not None else -math.inf
+        return {
+            "z": np.array(z),
+            "l": lv,
+            "g": g,
+            "in_target": lv >= 0,
+            "unsafe": g < 0,
+            "time_to_go": (self.episode_steps - self._steps) * self.dt,
+            "steps": self._steps,
+            "reward_first_10s": self._reward_10s,
+            "forced_resets": self.forced_resets,
+        }
+
+    # --- rendering ----------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """An RGB frame from the fixed side camera, target (green) and failure (red) regions
+        drawn in (see :mod:`deepra.envs.video`). Needs a GL backend: MUJOCO_GL=egl or osmesa."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            h, w = self._size
+            self._renderer = mujoco.Renderer(self.model, height=h, width=w)
+        self._renderer.update_scene(self.data, camera="fixed")
+        if self.draw_regions:
+            if self._regions is None:
+                from deepra.envs.video import Regions
+
+                self._regions = Regions.from_env(self)
+            self._regions.draw(
+                self._renderer.scene, float(self.data.qpos[0]), self.params.pole_length
+            )
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
