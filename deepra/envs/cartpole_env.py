@@ -86,6 +86,12 @@ class CartpoleSwingupEnv(gym.Env):
             no_reset=no_reset,
         )
         cfg.update({k: v for k, v in given.items() if v is not None})
+        missing, unknown = set(given) - set(cfg), set(cfg) - set(given) - {"id"}
+        if missing or unknown:
+            raise ValueError(
+                f"env config: missing {sorted(missing)}, unknown {sorted(unknown)}; "
+                f"expected the keys of conf/env/cartpole_swingup.yaml"
+            )
         if cfg["start"] not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, got {cfg['start']!r}")
         if int(cfg["episode_steps"]) < 1 or int(cfg["reward_steps"]) < 0:
@@ -269,6 +275,7 @@ class CartpoleSwingupEnv(gym.Env):
             self._renderer = mujoco.Renderer(self.model, height=h, width=w)
         self._renderer.update_scene(self.data, camera="fixed")
         if self.draw_regions:
+            self._tint_cart(self._renderer.scene)
             if self._regions is None:
                 from deepra.envs.video import Regions
 
@@ -277,6 +284,21 @@ class CartpoleSwingupEnv(gym.Env):
                 self._renderer.scene, float(self.data.qpos[0]), self.params.pole_length
             )
         return self._renderer.render()
+
+    def _tint_cart(self, scene: mujoco.MjvScene) -> None:
+        """Cart red in the failure set, green in the target, as in the paper's Fig. 1."""
+        info = self._info(self._z) if self._z is not None else {}
+        if info.get("unsafe"):
+            rgba = (0.9, 0.15, 0.1, 1.0)
+        elif info.get("in_target"):
+            rgba = (0.15, 0.8, 0.25, 1.0)
+        else:
+            return
+        gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "cart")
+        for i in range(scene.ngeom):  # the material's colour is baked into the scene geom
+            g = scene.geoms[i]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid == gid:
+                g.rgba[:] = rgba
 
     def close(self) -> None:
         if self._renderer is not None:

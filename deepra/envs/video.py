@@ -163,3 +163,27 @@ def record_episode(
         if term or trunc:
             break
     return write_video(frames, path, fps=1.0 / (env.unwrapped.dt * every))
+
+
+def main() -> None:
+    """``python -m deepra.envs.video OUT.gif|OUT.mp4``: a seeded random-action episode."""
+    import argparse
+
+    import deepra.envs  # noqa: F401  (headless GL default, registration)
+    from deepra.envs.cartpole_env import CartpoleSwingupEnv
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("out")
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--start", choices=("target", "hanging"), default="target")
+    args = ap.parse_args()
+    env = CartpoleSwingupEnv(render_mode="rgb_array", start=args.start)
+    rng = np.random.default_rng(args.seed)
+    steps = int(round(args.seconds / env.dt))
+    path = record_episode(env, lambda _: rng.uniform(-1, 1, 1), args.out, steps, seed=args.seed)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -51,6 +51,12 @@ def test_registered_and_config_overrides() -> None:
     assert info["time_to_go"] == 0.0
     with pytest.raises(ValueError, match="start"):
         CartpoleSwingupEnv(start="upright")
+    with pytest.raises(ValueError, match="unknown"):
+        CartpoleSwingupEnv({**env_config(), "gear": 5})
+    with pytest.raises(ValueError, match="missing"):
+        CartpoleSwingupEnv({"problem": "cartpole"})
+    with pytest.raises(FileNotFoundError):
+        CartpoleSwingupEnv("no_such_env")
 
 
 def test_params_come_from_the_problem_config(env: CartpoleSwingupEnv) -> None:

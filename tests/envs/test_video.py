@@ -63,3 +63,23 @@ def test_record_episode(tmp_path) -> None:
     with pytest.raises(ValueError, match="rgb_array"):
         record_episode(CartpoleSwingupEnv(), lambda obs: np.ones(1), tmp_path / "x.gif")
     env.close()
+
+
+def test_cart_is_tinted_by_the_sets() -> None:
+    env = CartpoleSwingupEnv(render_mode="rgb_array", width=160, height=120)
+    try:
+        env.reset(seed=0)
+        env.render()
+    except Exception as e:
+        pytest.skip(f"no OpenGL backend for MuJoCo (MUJOCO_GL=egl or osmesa): {e}")
+
+    def count(z, channel: int) -> int:
+        env.reset(options={"state": z})
+        f = env.render().astype(int)
+        others = [c for c in range(3) if c != channel]
+        return int(((f[..., channel] > 150) & (f[..., others].max(-1) < 120)).sum())
+
+    neutral = [-0.5, 2.0, 0.0, 0.0]
+    assert count([1.6, 2.0, 0.0, 0.0], 0) > count(neutral, 0) + 20  # unsafe: red cart
+    assert count([-0.95, math.pi, 0.0, 0.0], 1) > count(neutral, 1) + 20  # target: green cart
+    env.close()
