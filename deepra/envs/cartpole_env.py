@@ -115,12 +115,13 @@ class CartpoleSwingupEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self._l = compile_set(self.problem.target) if self.problem.target is not None else None
         self._s_fail = compile_set(self.problem.failure)
-        self._target_box = self._start_box(pcfg.get("grid"))
+        self.start = cfg["start"]
+        self._target_box = self._start_box(pcfg.get("grid")) if self.start == "target" else None
 
         self.dt = self.params.timestep
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self.episode_steps = int(cfg["episode_steps"])
         self.reward_steps = int(cfg["reward_steps"])
-        self.start = cfg["start"]
         self.no_reset = bool(cfg["no_reset"])
 
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -134,11 +135,11 @@ class CartpoleSwingupEnv(gym.Env):
         self._renderer: mujoco.Renderer | None = None
 
     # --- start states ---------------------------------------------------------------
-    def _start_box(self, grid: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
+    def _start_box(self, grid: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the uniform start: the target box, grid bounds where it is unbounded."""
         t = self.problem.target
         if t is None:
-            return None
+            raise ValueError("start 'target' needs a problem with a target set")
         if not isinstance(t, Box):
             raise ValueError(f"start 'target' needs a box target, got {type(t).__name__}")
         glo = (grid or {}).get("lo", [None] * 4)
@@ -159,8 +160,6 @@ class CartpoleSwingupEnv(gym.Env):
             x, th, xd, thd = 0.01 * rng.standard_normal(4)
             th += math.pi
         else:
-            if self._target_box is None:
-                raise ValueError("start 'target' needs a problem with a target set")
             x, th, xd, thd = rng.uniform(*self._target_box)
         return float(x), wrap_angle(float(th)), float(xd), float(thd)
 

@@ -306,3 +306,16 @@ def test_render_rgb_array() -> None:
     frame = e.render()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
     e.close()
+
+
+def test_avoid_only_problem_needs_the_hanging_start() -> None:
+    from deepra.config import problem_config
+
+    cfg = problem_config("cartpole")
+    cfg.pop("target")
+    cfg["mode"] = "avoid"
+    with pytest.raises(ValueError, match="target"):
+        CartpoleSwingupEnv(problem=cfg)
+    e = CartpoleSwingupEnv(problem=cfg, start="hanging")
+    _, info = e.reset(seed=0)
+    assert not info["in_target"] and info["l"] == -math.inf and not info["unsafe"]
