@@ -95,7 +95,9 @@ def hj_solve(
     nodes); the PDE, the scheme and the time stepping are hj_reachability's own.
     """
     if any(a.stretch for a in grid.axes):
-        raise ValueError("hj_reachability grids are uniform; a stretched grid cannot be cross-checked")
+        raise ValueError(
+            "hj_reachability grids are uniform; a stretched grid cannot be cross-checked"
+        )
     X = grid.states(torch.float64)
     domain = hj.sets.Box(jnp.array(grid.lo), jnp.array(grid.hi))
     hgrid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
