@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from reference import PAPER_FAILURE_CONFIG
 
 from deepra.dynamics import CartPole, DoubleIntegrator
 from deepra.problem import Mode, ReachAvoidProblem, dynamics_from_config, problem_from_config
@@ -23,20 +24,7 @@ CARTPOLE = {
         "lo": [-1.1, "pi - 0.25", -0.1, -0.25],
         "hi": [-0.8, "pi + 0.25", 0.1, 0.25],
     },
-    "failure": {
-        "type": "union",
-        "sets": [
-            {
-                "type": "complement",
-                "set": {
-                    "type": "box",
-                    "lo": [-1.5, None, None, None],
-                    "hi": [1.5, None, None, None],
-                },
-            },
-            {"type": "box", "lo": [None, "pi / 8", None, None], "hi": [None, "pi / 4", None, None]},
-        ],
-    },
+    "failure": PAPER_FAILURE_CONFIG,
     "horizon": 10.0,
     "mode": "tube",
     "grid": {"lo": [-1.9, "-pi", -10, -10], "hi": [1.9, "pi", 10, 10], "shape": [51, 51, 51, 51]},

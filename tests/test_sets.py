@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from reference import PAPER_FAILURE_CONFIG
 
 from deepra.sets import Box, Complement, Intersection, Union, parse_number, set_from_config
 
@@ -196,20 +197,7 @@ def test_union_of_three_and_nested():
 # --- config -----------------------------------------------------------------------------------
 def test_set_from_config_builds_paper_sets():
     failure = set_from_config(
-        {
-            "type": "union",
-            "sets": [
-                {
-                    "type": "complement",
-                    "set": {
-                        "type": "box",
-                        "lo": [-1.5, None, None, None],
-                        "hi": [1.5, None, None, None],
-                    },
-                },
-                {"type": "box", "lo": [None, "pi/8", None, None], "hi": [None, "pi/4", None, None]},
-            ],
-        },
+        PAPER_FAILURE_CONFIG,
         periodic=(1,),
     )
     target = set_from_config(

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from scipy.optimize import brentq
+from reference import sinh_parameters
 
 from deepra.grid import Axis, Grid
 
@@ -38,25 +38,13 @@ def test_grid_states_are_ij_ordered():
     assert s.dtype == torch.float64 and g.states(torch.float32).dtype == torch.float32
 
 
-def _sinh_parameters(lo, hi, c, beta):
-    """x(xi) = c + A sinh(beta (xi - xi0)) with x(0) = lo, x(1) = hi, solved independently."""
-    xi0 = brentq(
-        lambda z: (hi - c) * math.sinh(beta * z) - (c - lo) * math.sinh(beta * (1 - z)),
-        1e-12,
-        1 - 1e-12,
-        xtol=1e-15,
-    )
-    A = (hi - c) / math.sinh(beta * (1 - xi0))
-    return A, xi0
-
-
 @pytest.mark.parametrize(
     "lo, hi, c, beta", [(-10.0, 10.0, 0.0, 4.0), (-1.0, 3.0, 0.2, 2.5), (0.0, 1.0, 0.9, 6.0)]
 )
 def test_stretched_axis_is_the_sinh_map(lo, hi, c, beta):
     n = 21
     a = Axis(lo, hi, n, stretch=beta, centre=c)
-    A, xi0 = _sinh_parameters(lo, hi, c, beta)
+    A, xi0 = sinh_parameters(lo, hi, c, beta)
     xi = np.arange(n) / (n - 1)
     want = c + A * np.sinh(beta * (xi - xi0))
     x = a.nodes().numpy()

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from scipy.optimize import brentq
+from reference import sinh_parameters
 
 from deepra.grid import Axis, Grid, GridValue
 
@@ -109,13 +109,7 @@ def test_batched_shapes_and_per_sample_times():
 
 
 def _sinh_map(lo, hi, c, beta):
-    xi0 = brentq(
-        lambda z: (hi - c) * math.sinh(beta * z) - (c - lo) * math.sinh(beta * (1 - z)),
-        1e-12,
-        1 - 1e-12,
-        xtol=1e-15,
-    )
-    A = (hi - c) / math.sinh(beta * (1 - xi0))
+    A, xi0 = sinh_parameters(lo, hi, c, beta)
     return (lambda xi: c + A * np.sinh(beta * (xi - xi0))), (
         lambda xi: A * beta * np.cosh(beta * (xi - xi0))
     )
