@@ -1,0 +1,124 @@
+"""The filter's one-constraint QP: ``min |u - u_nom|^2`` over a box subject to ``a . u >= b``.
+
+Two solvers that must agree: an exact closed form (:func:`solve_box_halfspace`) and a cvxpy
+problem built once with parameters (:class:`CvxpyBoxQP`). Both work on plain numpy arrays so
+that the per-step cost stays small.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """The minimiser (``None`` when there is none) and a short status string."""
+
+    u: Array | None
+    status: str  # "optimal", "infeasible", or the solver's own status / error
+
+    @property
+    def ok(self) -> bool:
+        return self.u is not None
+
+
+def box_argmax(a: Array, lo: Array, hi: Array) -> Array:
+    """The box vertex maximising ``a . u`` (the centre on coordinates where ``a_i = 0``)."""
+    return np.where(a > 0, hi, np.where(a < 0, lo, (lo + hi) / 2))
+
+
+def solve_box_halfspace(u_nom: Array, a: Array, b: float, lo: Array, hi: Array) -> QPSolution:
+    """Exact projection of ``u_nom`` onto ``{lo <= u <= hi, a . u >= b}``.
+
+    KKT: ``u(lam) = clip(u_nom + lam a, lo, hi)`` with the smallest ``lam >= 0`` such that
+    ``a . u(lam) >= b``. ``phi(lam) = a . u(lam)`` is nondecreasing and piecewise linear with
+    kinks where a coordinate reaches its bound, so the root is found exactly by walking the
+    sorted kinks and interpolating linearly on the segment that crosses ``b``.
+    """
+    u0 = np.clip(u_nom, lo, hi)
+    if a @ u0 >= b:
+        return QPSolution(u0, "optimal")
+    if a @ box_argmax(a, lo, hi) < b:
+        return QPSolution(None, "infeasible")
+    if a.size == 1:  # one input: the constraint is a half-line, clip onto it
+        with np.errstate(over="ignore", under="ignore"):
+            u = np.clip(np.array([b / a[0]]), lo, hi)
+        return QPSolution(u, "optimal")
+    # Scale so that max |a_i| = 1 (the same multiplier path, reparametrised) and drop
+    # coordinates whose share of a.u is below 1e-300: their kinks would overflow to inf.
+    scale = float(np.max(np.abs(a)))
+    a_hat = np.where(np.abs(a) >= 1e-300 * scale, a / scale, 0.0)
+    nz = a_hat != 0
+    kinks = np.concatenate([(lo - u_nom)[nz] / a_hat[nz], (hi - u_nom)[nz] / a_hat[nz]])
+    kinks = np.unique(kinks[kinks > 0])
+    lam_prev, phi_prev = 0.0, float(a @ u0)
+    for lam in kinks:
+        phi = float(a @ np.clip(u_nom + lam * a_hat, lo, hi))
+        if phi >= b:
+            # phi is linear on [lam_prev, lam]; interpolate to the exact crossing.
+            lam_star = lam_prev + (b - phi_prev) * (lam - lam_prev) / (phi - phi_prev)
+            u = np.clip(u_nom + lam_star * a_hat, lo, hi)
+            return QPSolution(u, "optimal")
+        lam_prev, phi_prev = lam, phi
+    # Reached only when rounding (or a dropped coordinate) keeps phi just below b even at
+    # the maximising vertex, which passed the test above: return that vertex.
+    return QPSolution(box_argmax(a, lo, hi), "optimal")
+
+
+class CvxpyBoxQP:
+    """The same QP as a cvxpy problem built once; each solve only sets parameter values."""
+
+    def __init__(
+        self,
+        lo: Array,
+        hi: Array,
+        solver: str = "OSQP",
+        solver_options: dict | None = None,
+        check_tol: float = 1e-4,
+    ) -> None:
+        self.check_tol = check_tol
+        self.lo = np.asarray(lo, dtype=np.float64)
+        self.hi = np.asarray(hi, dtype=np.float64)
+        m = self.lo.size
+        self.solver = solver
+        self.solver_options = dict(solver_options or {})
+        self.u = cp.Variable(m)
+        self.u_nom = cp.Parameter(m)
+        self.a = cp.Parameter(m)
+        self.b = cp.Parameter()
+        constraints = [self.u >= self.lo, self.u <= self.hi, self.a @ self.u >= self.b]
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.u - self.u_nom)), constraints)
+        if not self.problem.is_dpp():  # otherwise every solve would recompile the problem
+            raise RuntimeError("the filter QP is not DPP")
+
+    def solve(self, u_nom: Array, a: Array, b: float) -> QPSolution:
+        a = np.asarray(a, dtype=np.float64)
+        self.u_nom.value = np.asarray(u_nom, dtype=np.float64)
+        self.a.value = a
+        self.b.value = float(b)
+        try:
+            # warm_start=False: on a warm start cvxpy 1.9 updates the cached OSQP 1.x solver
+            # in place; OSQP rejected some updates ("Problem data validation", seen in the
+            # property tests and kept as a regression test) and cvxpy then returned the
+            # previous problem's solution with status "optimal". A fresh OSQP setup per
+            # call is still cheap, and the DPP canonicalisation is reused either way.
+            options = {"warm_start": False, **self.solver_options}
+            self.problem.solve(solver=self.solver, **options)
+        except cp.error.SolverError as e:
+            return QPSolution(None, f"solver error: {e}")
+        status = self.problem.status
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.u.value is None:
+            return QPSolution(None, str(status))
+        # Solvers meet the box only to their tolerance; the box is a hard actuator limit.
+        u = np.clip(self.u.value, self.lo, self.hi)
+        # Defence against a solver answering some other problem: a gross violation of the
+        # constraint is a failure, not an answer (iterative solvers miss by ~eps, no more).
+        if a @ u < b - self.check_tol * (1 + abs(b)):
+            return QPSolution(None, f"solver answer violates the constraint ({status})")
+        return QPSolution(u, str(status))

@@ -1,0 +1,395 @@
+"""The safety filter: the exact closed form, the cvxpy QP, and the filter's rules."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from deepra.dynamics import ControlAffineDynamics
+from deepra.filter import CvxpyBoxQP, FilterResult, SafetyFilter, solve_box_halfspace
+from deepra.value import ValueEvaluation, ValueFunction
+
+# OSQP (ADMM) does not reliably reach 1e-6 on these instances even at eps 1e-9 with
+# polishing (it stops at max_iter on some well-posed ones), so the 1e-6 agreement is held
+# with CLARABEL (interior point); OSQP is held to its own accuracy and to never being
+# silently wrong.
+OSQP_OPTS = dict(eps_abs=1e-7, eps_rel=1e-7, polishing=True, max_iter=20_000)
+# Tight gaps: at a degenerate optimum (u_nom exactly on a bound) an interior point stays
+# ~sqrt(gap) inside the box.
+CLARABEL_OPTS = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-12, max_iter=500)
+FAST = settings(max_examples=60, deadline=None)
+
+finite = st.floats(-3, 3, allow_nan=False)
+# Constraint coefficients are zero or of a size a solver's absolute tolerance can resolve
+# (with |a_i| ~ 1e-40 any iterative solver meets the constraint "to tolerance" anywhere).
+coefficient = st.one_of(st.just(0.0), st.floats(0.01, 3), st.floats(-3, -0.01))
+
+
+@st.composite
+def instances(draw, m=None, feasible=True, any_a=False):
+    """A random box, nominal action, constraint normal ``a`` and bound ``b``.
+
+    ``any_a``: any float in ``a`` (tiny and subnormal too), for the closed form only.
+    """
+    m = m or draw(st.integers(1, 3))
+    lo = np.array(draw(st.lists(st.floats(-2, 0.5), min_size=m, max_size=m)))
+    width = np.array(draw(st.lists(st.floats(0.1, 3), min_size=m, max_size=m)))
+    hi = lo + width
+    u_nom = np.array(draw(st.lists(finite, min_size=m, max_size=m)))
+    a = np.array(draw(st.lists(finite if any_a else coefficient, min_size=m, max_size=m)))
+    # b from a point of the box, so the instance is feasible; strictly so for the
+    # solver comparison, where a tolerance on feasibility would blur the answer.
+    w = lo + width * np.array(draw(st.lists(st.floats(0.05, 0.95), min_size=m, max_size=m)))
+    b = float(a @ w)
+    if not feasible:
+        vertex = np.where(a > 0, hi, lo)
+        b = float(a @ vertex) + draw(st.floats(1e-3, 2))
+    return u_nom, a, b, lo, hi
+
+
+def check_feasible(u, a, b, lo, hi, tol=1e-9):
+    assert np.all(u >= lo - tol) and np.all(u <= hi + tol)
+    assert a @ u >= b - tol
+
+
+@FAST
+@given(instances(any_a=True))
+def test_closed_form_feasible_and_optimal(inst):
+    u_nom, a, b, lo, hi = inst
+    sol = solve_box_halfspace(u_nom, a, b, lo, hi)
+    assert sol.ok and sol.status == "optimal"
+    check_feasible(sol.u, a, b, lo, hi)
+    # Optimality of a projection onto a convex set: (u* - u_nom) . (w - u*) >= 0 for
+    # every feasible w; test it on feasible box vertices and random feasible points.
+    rng = np.random.default_rng(0)
+    ws = lo + (hi - lo) * rng.random((200, a.size))
+    ws = ws[ws @ a >= b]
+    assert np.all((ws - sol.u) @ (sol.u - u_nom) >= -1e-9)
+
+
+@FAST
+@given(instances(m=1, any_a=True))
+def test_closed_form_matches_brute_force_in_1d(inst):
+    u_nom, a, b, lo, hi = inst
+    sol = solve_box_halfspace(u_nom, a, b, lo, hi)
+    grid = np.linspace(lo[0], hi[0], 20001)
+    ok = grid[a[0] * grid >= b]
+    best = ok[np.argmin((ok - u_nom[0]) ** 2)]
+    step = (hi[0] - lo[0]) / 20000
+    assert abs(sol.u[0] - best) <= step + 1e-12
+
+
+@FAST
+@given(instances(feasible=False, any_a=True))
+def test_closed_form_reports_infeasible(inst):
+    u_nom, a, b, lo, hi = inst
+    sol = solve_box_halfspace(u_nom, a, b, lo, hi)
+    assert not sol.ok and sol.status == "infeasible"
+
+
+_QPS: dict[tuple, CvxpyBoxQP] = {}
+
+
+def cvxpy_qp(lo, hi, solver: str) -> CvxpyBoxQP:
+    """One problem per box and solver, reused across examples as the filter reuses it."""
+    key = (tuple(lo), tuple(hi), solver)
+    if key not in _QPS:
+        _QPS.clear()  # hypothesis draws fresh boxes; keep few problems alive
+        _QPS[key] = CvxpyBoxQP(lo, hi, solver, OSQP_OPTS if solver == "OSQP" else CLARABEL_OPTS)
+    return _QPS[key]
+
+
+@FAST
+@given(instances())
+def test_closed_form_and_cvxpy_agree(inst):
+    u_nom, a, b, lo, hi = inst
+    exact = solve_box_halfspace(u_nom, a, b, lo, hi)
+    clarabel = cvxpy_qp(lo, hi, "CLARABEL").solve(u_nom, a, b)
+    assert clarabel.ok, clarabel.status
+    np.testing.assert_allclose(clarabel.u, exact.u, atol=1e-6, rtol=0)
+    check_feasible(clarabel.u, a, b, lo, hi, tol=1e-6)
+
+
+@FAST
+@given(instances())
+def test_osqp_is_accurate_or_says_it_failed(inst):
+    u_nom, a, b, lo, hi = inst
+    exact = solve_box_halfspace(u_nom, a, b, lo, hi)
+    osqp = cvxpy_qp(lo, hi, "OSQP").solve(u_nom, a, b)
+    if osqp.ok:
+        np.testing.assert_allclose(osqp.u, exact.u, atol=1e-4, rtol=0)
+        check_feasible(osqp.u, a, b, lo, hi, tol=1e-5)
+    else:
+        assert osqp.status  # the filter then falls back and reports this status
+
+
+def test_cvxpy_problem_is_dpp_and_built_once():
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 2.0])
+    qp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS)
+    problem = qp.problem
+    assert problem.is_dpp()
+    for b in (0.5, 1.5, 2.5):
+        sol = qp.solve(np.zeros(2), np.array([1.0, 1.0]), b)
+        assert qp.problem is problem and sol.ok
+        np.testing.assert_allclose(sol.u.sum(), b, atol=1e-6)
+    assert not qp.solve(np.zeros(2), np.array([1.0, 1.0]), 3.5).ok  # beyond the vertex
+
+
+def test_cvxpy_does_not_return_a_stale_solution():
+    # Regression (found by the property test): with warm starts, OSQP 1.x rejected the
+    # third update ("Problem data validation") and cvxpy 1.9 returned the second answer.
+    lo = np.array([-1.250925, -0.94839159, -1.07381428])
+    hi = np.array([0.41436916, 0.40983675, -0.97381428])
+    u_nom = np.array([2.98224784, 1.04259746, -2.79704932])
+    qp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS)
+    for a, b in [
+        ([2.43597495, 2.43597495, 0.0], -3.4503721391034334),
+        ([0.0, 0.0, 2.43597495], -2.5284175430546107),
+        ([0.0, 0.0, 2.43597495], -2.603604812144744),
+    ]:
+        a = np.array(a)
+        got = qp.solve(u_nom, a, b)
+        assert got.ok, got.status
+        np.testing.assert_allclose(got.u, solve_box_halfspace(u_nom, a, b, lo, hi).u, atol=1e-6)
+
+
+# --- through the filter ------------------------------------------------------------------
+
+
+class Affine(ControlAffineDynamics):
+    """Constant ``f0``, ``G``, ``D`` on a 2-D state, ``m`` inputs, a lopsided disturbance box."""
+
+    state_names = ("p", "q")
+
+    def __init__(self, G: np.ndarray, f0=(0.3, -0.2), d_lo=(-0.1, -0.3), d_hi=(0.2, 0.1)):
+        m = G.shape[1]
+        super().__init__([-1.0] * (m - 1) + [-0.5], [1.0] * m, list(d_lo), list(d_hi))
+        self._G = torch.as_tensor(G, dtype=torch.float64)
+        self._f0 = torch.tensor(f0, dtype=torch.float64)
+        self._D = torch.tensor([[1.0, 0.5], [0.0, 2.0]], dtype=torch.float64)
+
+    def f0(self, x):
+        return self._f0.expand(*x.shape[:-1], 2)
+
+    def G(self, x):
+        return self._G.expand(*x.shape[:-1], *self._G.shape)
+
+    def D(self, x):
+        return self._D.expand(*x.shape[:-1], 2, 2)
+
+
+class FakeValue(ValueFunction):
+    """Constant value, time derivative and gradient; records the times it was asked for.
+
+    It does not freeze beyond its horizon itself, so a test sees the filter's own rule.
+    """
+
+    state_dim = 2
+
+    def __init__(self, value=0.5, dvdt=0.7, grad=(1.0, -0.5), horizon=2.0):
+        self.v, self.vt, self.g, self.horizon = value, dvdt, torch.tensor(grad), horizon
+        self.times: list[float] = []
+
+    def evaluate(self, x, t):
+        self.times.append(float(t))
+        x = torch.as_tensor(x, dtype=torch.float64)
+        batch = x.shape[:-1]
+        return ValueEvaluation(
+            value=torch.full(batch, self.v, dtype=torch.float64),
+            dvdt=torch.full(batch, self.vt, dtype=torch.float64),
+            grad=self.g.to(torch.float64).expand(*batch, 2),
+        )
+
+
+def expected_constraint(dyn: Affine, fv: FakeValue, vt: float, k: float = 5.0):
+    p = fv.g.numpy().astype(float)
+    a = p @ dyn._G.numpy()
+    s = p @ dyn._D.numpy()
+    cd = (dyn.d_lo.numpy() + dyn.d_hi.numpy()) / 2
+    rd = (dyn.d_hi.numpy() - dyn.d_lo.numpy()) / 2
+    # Worst case over the disturbance box by brute force over its vertices.
+    vertices = [
+        np.array([i, j])
+        for i in dyn.d_lo.numpy()[:1].tolist() + dyn.d_hi.numpy()[:1].tolist()
+        for j in dyn.d_lo.numpy()[1:].tolist() + dyn.d_hi.numpy()[1:].tolist()
+    ]
+    worst = min(float(s @ d) for d in vertices)
+    assert worst == pytest.approx(float(s @ cd - np.abs(s) @ rd))
+    b = -k * fv.v - vt - float(p @ dyn._f0.numpy()) - worst
+    return a, b
+
+
+G2 = np.array([[1.0, 0.2], [0.4, -1.0]])
+X = np.array([0.1, 0.2])
+
+
+def test_constraint_terms_with_lopsided_disturbance():
+    dyn, fv = Affine(G2), FakeValue()
+    a, b = expected_constraint(dyn, fv, vt=fv.vt)
+    _, a_f, b_f, _ = SafetyFilter(dyn, fv).constraint(X, 1.0)
+    np.testing.assert_allclose(a_f, a)
+    assert b_f == pytest.approx(b)
+
+
+def test_beyond_horizon_uses_frozen_value_without_time_derivative():
+    dyn, fv = Affine(G2), FakeValue(dvdt=0.7, horizon=2.0)
+    filt = SafetyFilter(dyn, fv)
+    _, _, b, _ = filt.constraint(X, 5.0)
+    assert fv.times[-1] == -2.0
+    assert b == pytest.approx(expected_constraint(dyn, fv, vt=0.0)[1])
+    _, _, b_in, _ = filt.constraint(X, 1.5)
+    assert fv.times[-1] == -1.5
+    assert b_in == pytest.approx(expected_constraint(dyn, fv, vt=0.7)[1])
+
+
+@FAST
+@given(
+    st.integers(1, 3).flatmap(
+        lambda m: st.tuples(
+            # Zero or resolvable entries: a solver fails on |a_i| ~ 1e-206 (the filter then
+            # falls back and says so, which is right, but not what this test compares).
+            st.lists(coefficient, min_size=2 * m, max_size=2 * m),
+            st.lists(st.floats(-1.5, 1.5), min_size=m, max_size=m),
+            st.floats(-1, 1),
+            st.floats(0, 3),
+        )
+    )
+)
+def test_filter_solvers_agree_and_hold_the_constraint(args):
+    g, u_nom, value, tau = args
+    m = len(u_nom)
+    dyn, fv = Affine(np.array(g).reshape(2, m)), FakeValue(value=value)
+    exact = SafetyFilter(dyn, fv, solver="auto", margin=0.01)
+    qp = SafetyFilter(
+        dyn, fv, solver="cvxpy", cvxpy_solver="CLARABEL", cvxpy_options=CLARABEL_OPTS, margin=0.01
+    )
+    r1, r2 = exact(X, tau, u_nom), qp(X, tau, u_nom)
+    assert r1.fallback == r2.fallback
+    np.testing.assert_allclose(r1.action, r2.action, atol=1e-6)
+    check_feasible(r1.action, np.zeros(m), -1.0, exact.lo, exact.hi)  # the box
+    if not r1.fallback:
+        assert r1.margin >= 0.01 - 1e-9  # the constraint, tightened by the margin
+        assert r1.intervened == bool(np.max(np.abs(r1.action - np.array(u_nom))) > 1e-9)
+    else:
+        assert r1.reason and "infeasible" in r1.reason
+
+
+def test_filter_passes_a_safe_action_and_corrects_an_unsafe_one():
+    dyn = Affine(np.array([[1.0], [0.0]]), f0=(0.0, 0.0), d_lo=(0.0, 0.0), d_hi=(0.0, 0.0))
+    fv = FakeValue(value=0.1, dvdt=0.0, grad=(1.0, 0.0))
+    filt = SafetyFilter(dyn, fv, alpha=5.0)  # constraint: u >= -0.5
+    r = filt(X, 1.0, np.array([0.2]))
+    assert not r.intervened and r.action[0] == 0.2 and r.margin == pytest.approx(0.7)
+    r = filt(X, 1.0, np.array([-0.5]))  # the box allows -0.5 exactly: on the boundary
+    assert not r.intervened
+    filt = SafetyFilter(dyn, fv, alpha=lambda v: 2.0 * v)  # constraint: u >= -0.2
+    r = filt(X, 1.0, np.array([-0.5]))
+    assert r.intervened and r.action[0] == pytest.approx(-0.2) and r.margin == pytest.approx(0.0)
+    assert not r.fallback and r.reason is None and r.value == pytest.approx(0.1)
+    assert r.solve_time_s >= 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.action = None  # type: ignore[misc]
+    assert isinstance(r, FilterResult)
+
+
+@pytest.mark.parametrize("solver", ["closed_form", "cvxpy"])
+def test_infeasible_falls_back_to_optimal_control(solver):
+    dyn = Affine(G2)
+    fv = FakeValue(value=-5.0)  # -alpha(V) = 25: no action in the box can satisfy it
+    r = SafetyFilter(dyn, fv, solver=solver)(X, 1.0, np.array([0.0, 0.0]))
+    assert r.fallback and "infeasible" in r.reason
+    expected = dyn.optimal_control(torch.tensor(X), fv.g.double()).numpy()
+    np.testing.assert_array_equal(r.action, expected)
+    assert r.margin < 0 and r.intervened
+
+
+def test_non_finite_value_falls_back():
+    dyn = Affine(G2)
+    r = SafetyFilter(dyn, FakeValue(value=float("nan")))(X, 1.0, np.zeros(2))
+    assert r.fallback and "non-finite" in r.reason
+    np.testing.assert_array_equal(
+        r.action,
+        dyn.optimal_control(
+            torch.tensor(X), torch.tensor([1.0, -0.5], dtype=torch.float64)
+        ).numpy(),
+    )
+    r = SafetyFilter(dyn, FakeValue(grad=(float("inf"), 0.0)))(X, 1.0, np.full(2, 0.3))
+    assert r.fallback and "non-finite" in r.reason
+    np.testing.assert_array_equal(r.action, [0.0, 0.25])  # the box centre
+    r = SafetyFilter(dyn, FakeValue(dvdt=float("nan")))(X, 1.0, np.zeros(2))
+    assert r.fallback
+
+
+def test_solver_exception_falls_back(monkeypatch):
+    filt = SafetyFilter(Affine(G2), FakeValue(), solver="cvxpy")
+
+    def boom(*args):
+        raise RuntimeError("broken solver")
+
+    monkeypatch.setattr(filt.qp, "solve", boom)
+    r = filt(X, 1.0, np.zeros(2))
+    assert r.fallback and "broken solver" in r.reason
+
+
+def test_cvxpy_filter_reuses_one_dpp_problem():
+    filt = SafetyFilter(Affine(G2), FakeValue(), solver="cvxpy")
+    problem = filt.qp.problem
+    assert problem.is_dpp()
+    for tau in (0.5, 1.0, 3.0):
+        filt(X, tau, np.array([-1.0, -0.5]))
+        assert filt.qp.problem is problem
+
+
+@pytest.mark.parametrize(
+    "x, tau, u_nom, match",
+    [
+        (X, 1.0, np.array([np.nan, 0.0]), "nominal action is not finite"),
+        (X, 1.0, np.zeros(3), r"nominal action must have shape \(2,\)"),
+        (np.array([0.1, np.nan]), 1.0, np.zeros(2), "state is not finite"),
+        (np.zeros(3), 1.0, np.zeros(2), r"state must have shape \(2,\)"),
+        (X, np.nan, np.zeros(2), "time-to-go"),
+        (X, -0.1, np.zeros(2), "time-to-go"),
+        (X, np.array([1.0, 2.0]), np.zeros(2), "time-to-go must be a scalar"),
+    ],
+)
+def test_bad_inputs_are_clear_errors(x, tau, u_nom, match):
+    with pytest.raises(ValueError, match=match):
+        SafetyFilter(Affine(G2), FakeValue())(x, tau, u_nom)
+
+
+def test_bad_configuration_is_rejected():
+    with pytest.raises(ValueError, match="alpha"):
+        SafetyFilter(Affine(G2), FakeValue(), alpha=-1.0)
+    with pytest.raises(ValueError, match="solver"):
+        SafetyFilter(Affine(G2), FakeValue(), solver="qp")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="margin"):
+        SafetyFilter(Affine(G2), FakeValue(), margin=-0.1)
+
+
+def test_with_a_grid_value_and_the_double_integrator():
+    # V = 0.3 - 0.5 p + 0.8 v + 0.2 t is linear, so GridValue reproduces it and its
+    # derivatives exactly and the constraint is known by hand.
+    from deepra.dynamics import DoubleIntegrator
+    from deepra.grid import Grid, GridValue
+
+    grid = Grid.from_bounds([-2.0, -2.0], [2.0, 2.0], [5, 5])
+    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
+    s = grid.states()
+    vals = torch.stack([0.3 - 0.5 * s[..., 0] + 0.8 * s[..., 1] + 0.2 * t for t in times])
+    dyn = DoubleIntegrator(u_max=1.0, disturbance=0.1)
+    filt = SafetyFilter(dyn, GridValue(grid, times, vals), alpha=5.0)
+    x = np.array([0.3, 0.0])
+    for tau, vt in [(0.5, 0.2), (3.0, 0.0)]:  # beyond the 1 s horizon: frozen, V_t = 0
+        v = 0.3 - 0.5 * x[0] + 0.8 * x[1] + 0.2 * -min(tau, 1.0)
+        b = -5 * v - vt - (-0.5 * x[1]) + 0.8 * 0.1
+        value, a_f, b_f, _ = filt.constraint(x, tau)
+        assert value == pytest.approx(v) and b_f == pytest.approx(b)
+        np.testing.assert_allclose(a_f, [0.8])
+        r = filt(x, tau, np.array([-1.0]))
+        assert not r.fallback and r.intervened
+        assert r.action[0] == pytest.approx(b / 0.8) and r.margin == pytest.approx(0.0)
