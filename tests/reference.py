@@ -31,3 +31,15 @@ def sinh_parameters(lo: float, hi: float, c: float, beta: float) -> tuple[float,
         xtol=1e-15,
     )
     return (hi - c) / math.sinh(beta * (1 - xi0)), xi0
+
+
+def load_experiment(name: str):
+    """Import ``experiments/<name>.py`` (not a package) as a module, for its ``run()``."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"experiment_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 import os
@@ -16,6 +15,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
 from omegaconf import OmegaConf
+from reference import load_experiment
 
 from deepra.grid.grid import Grid
 
@@ -35,15 +35,6 @@ TINY = [
 ]
 
 
-def _app():
-    spec = importlib.util.spec_from_file_location(
-        "solve_grid_app", ROOT / "experiments" / "solve_grid.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _compose(overrides):
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         return compose("solve_grid", overrides=list(overrides))
@@ -51,7 +42,7 @@ def _compose(overrides):
 
 def test_solve_grid_writes_artifact_figure_and_csv(tmp_path):
     cfg = _compose([*TINY, f"cache_dir={tmp_path / 'cache'}"])
-    app = _app()
+    app = load_experiment("solve_grid")
     out = tmp_path / "run"
     summary = app.run(cfg, out)
 
@@ -88,7 +79,7 @@ def test_unknown_keys_give_clear_errors(tmp_path):
     with pytest.raises(MissingConfigException, match="cartpole_demo"):  # lists the options
         _compose(["problem=no_such_problem"])
 
-    app = _app()
+    app = load_experiment("solve_grid")
     # forced in with '+', the app itself still refuses them, naming the key
     cfg = _compose([*TINY, "+solver.no_such_key=1", f"cache_dir={tmp_path}"])
     with pytest.raises(ValueError, match=r"unknown key\(s\) \['no_such_key'\] in solver"):

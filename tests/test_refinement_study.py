@@ -1,26 +1,17 @@
 """Smoke test of the refinement-study app on tiny grids (the real study is committed)."""
 
 import csv
-import importlib.util
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
+from reference import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load_app():
-    spec = importlib.util.spec_from_file_location(
-        "refinement_study", ROOT / "experiments" / "refinement_study.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_refinement_study_tiny(tmp_path):
-    app = _load_app()
+    app = load_experiment("refinement_study")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
         cfg = compose(
             config_name="refinement_study",
@@ -53,7 +44,7 @@ def test_refinement_study_tiny(tmp_path):
 def test_refinement_study_rejects_unknown_reference(tmp_path):
     import pytest
 
-    app = _load_app()
+    app = load_experiment("refinement_study")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
         cfg = compose(
             config_name="refinement_study", overrides=[f"results_dir={tmp_path}", "reference=nope"]
