@@ -12,9 +12,59 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from types import SimpleNamespace
 
+import numpy as np
 import torch
 from torch import Tensor
+
+
+def _np_stack(xs: Sequence, dim: int = 0) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(*xs), axis=dim)
+
+
+class _Point(tuple):
+    """One state as Python floats; ``x[..., i]`` is a float, so f0/G/D run on ``math``.
+
+    The filter evaluates a single state every control step, where numpy's per-call overhead
+    (about 1 us per operation on 0-d arrays) would dominate; plain floats cost tens of ns.
+    """
+
+    __slots__ = ()
+
+    def __getitem__(self, key):  # type: ignore[override]
+        if isinstance(key, tuple) and len(key) == 2 and key[0] is Ellipsis:
+            key = key[1]
+        return tuple.__getitem__(self, key)
+
+    @property
+    def shape(self) -> tuple[int]:
+        return (len(self),)
+
+
+def _scalar_stack(xs: Sequence, dim: int = 0) -> np.ndarray:
+    return np.array(xs, dtype=np.float64)
+
+
+# The array functions f0, G and D may use: torch for tensors, numpy for arrays, math for
+# one state (see _Point). Writing dynamics with ``ns = xp(x)`` makes all three work.
+_NUMPY = SimpleNamespace(
+    sin=np.sin, cos=np.cos, stack=_np_stack, zeros_like=np.zeros_like, ones_like=np.ones_like
+)
+_SCALAR = SimpleNamespace(
+    sin=math.sin,
+    cos=math.cos,
+    stack=_scalar_stack,
+    zeros_like=lambda v: 0.0,
+    ones_like=lambda v: 1.0,
+)
+
+
+def xp(x: Tensor | np.ndarray) -> SimpleNamespace | object:
+    """The array namespace of ``x``: ``torch`` for tensors, numpy or ``math`` shims otherwise."""
+    if isinstance(x, Tensor):
+        return torch
+    return _SCALAR if isinstance(x, _Point) else _NUMPY
 
 
 def _as_bounds(lo: Sequence[float], hi: Sequence[float], name: str) -> tuple[Tensor, Tensor]:
@@ -48,10 +98,12 @@ class ControlAffineDynamics:
         if disturbance_lo is None:
             disturbance_lo = disturbance_hi = [0.0] * self.state_dim
         self.d_lo, self.d_hi = _as_bounds(disturbance_lo, disturbance_hi, "disturbance")
+        self._eye_np = np.eye(self.state_dim, self.disturbance_dim)
+        self._scalar_ok = True
 
     # --- what a subclass writes -------------------------------------------------------
     def f0(self, x: Tensor) -> Tensor:
-        """Drift, ``(..., n)``."""
+        """Drift, ``(..., n)``; written with :func:`xp` it also takes numpy arrays."""
         raise NotImplementedError
 
     def G(self, x: Tensor) -> Tensor:
@@ -60,8 +112,13 @@ class ControlAffineDynamics:
 
     def D(self, x: Tensor) -> Tensor:
         """Disturbance matrix, ``(..., n, k)``; default: additive on every state."""
+        shape = (*x.shape[:-1], self.state_dim, self.disturbance_dim)
+        if isinstance(x, _Point):
+            return self._eye_np
+        if not isinstance(x, Tensor):
+            return np.broadcast_to(self._eye_np, shape)
         eye = torch.eye(self.state_dim, self.disturbance_dim, dtype=x.dtype, device=x.device)
-        return eye.expand(*x.shape[:-1], self.state_dim, self.disturbance_dim)
+        return eye.expand(shape)
 
     # --- sizes ------------------------------------------------------------------------
     @property
@@ -99,6 +156,25 @@ class ControlAffineDynamics:
                 f"[{', '.join(self.state_names)}], got {tuple(x.shape)}"
             )
         return x
+
+    def affine_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(f0, G, D)`` at one state ``x`` of shape ``(n,)`` as float64 numpy arrays.
+
+        The fast path for per-step use (the filter): subclasses written with :func:`xp` run
+        on Python floats; others fall back to torch once and stay there.
+        """
+        if self._scalar_ok:
+            try:
+                p = _Point(float(v) for v in x)
+                return (
+                    np.asarray(self.f0(p), dtype=np.float64),
+                    np.asarray(self.G(p), dtype=np.float64),
+                    np.asarray(self.D(p), dtype=np.float64),
+                )
+            except (TypeError, AttributeError):
+                self._scalar_ok = False
+        xt = torch.as_tensor(np.asarray(x, dtype=np.float64))
+        return self.f0(xt).numpy(), self.G(xt).numpy(), self.D(xt).numpy()
 
     # --- derived ----------------------------------------------------------------------
     def f(self, x: Tensor, u: Tensor, d: Tensor | None = None) -> Tensor:
@@ -202,22 +278,24 @@ class CartPole(ControlAffineDynamics):
         self.M, self.m, self.l, self.g, self.gear = cart_mass, pole_mass, pole_length, gravity, gear
 
     def f0(self, x: Tensor) -> Tensor:
+        ns = xp(x)
         th, xd, thd = x[..., 1], x[..., 2], x[..., 3]
-        s, c = torch.sin(th), torch.cos(th)
+        s, c = ns.sin(th), ns.cos(th)
         den = self.M + self.m * s * s
         xdd = self.m * s * (self.l * thd * thd - self.g * c) / den
         thdd = ((self.M + self.m) * self.g * s - self.m * self.l * thd * thd * s * c) / (
             self.l * den
         )
-        return torch.stack([xd, thd, xdd, thdd], dim=-1)
+        return ns.stack([xd, thd, xdd, thdd], dim=-1)
 
     def G(self, x: Tensor) -> Tensor:
+        ns = xp(x)
         th = x[..., 1]
-        s, c = torch.sin(th), torch.cos(th)
+        s, c = ns.sin(th), ns.cos(th)
         den = self.M + self.m * s * s
-        z = torch.zeros_like(th)
-        col = torch.stack([z, z, self.gear / den, -self.gear * c / (self.l * den)], dim=-1)
-        return col.unsqueeze(-1)
+        z = ns.zeros_like(th)
+        col = ns.stack([z, z, self.gear / den, -self.gear * c / (self.l * den)], dim=-1)
+        return col[..., None]
 
 
 class DoubleIntegrator(ControlAffineDynamics):
@@ -231,11 +309,13 @@ class DoubleIntegrator(ControlAffineDynamics):
         super().__init__([-u_max], [u_max], [-disturbance], [disturbance])
 
     def f0(self, x: Tensor) -> Tensor:
-        return torch.stack([x[..., 1], torch.zeros_like(x[..., 1])], dim=-1)
+        ns = xp(x)
+        return ns.stack([x[..., 1], ns.zeros_like(x[..., 1])], dim=-1)
 
     def G(self, x: Tensor) -> Tensor:
-        z, o = torch.zeros_like(x[..., 0]), torch.ones_like(x[..., 0])
-        return torch.stack([z, o], dim=-1).unsqueeze(-1)
+        ns = xp(x)
+        z, o = ns.zeros_like(x[..., 0]), ns.ones_like(x[..., 0])
+        return ns.stack([z, o], dim=-1)[..., None]
 
     def D(self, x: Tensor) -> Tensor:
         return self.G(x)

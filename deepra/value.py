@@ -9,6 +9,7 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -36,6 +37,15 @@ class ValueFunction(abc.ABC):
     @abc.abstractmethod
     def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
         """Value and both derivatives in one pass."""
+
+    def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
+        """``(V, dV/dt, grad V)`` at one state ``x`` (float64, shape ``(n,)``), for per-step use.
+
+        The default goes through :meth:`evaluate`; implementations override it with a path
+        free of per-call torch overhead (the filter calls it every control step).
+        """
+        ev = self.evaluate(torch.as_tensor(x, dtype=torch.float64), float(t))
+        return float(ev.value), float(ev.dvdt), ev.grad.detach().cpu().numpy().astype(np.float64)
 
     def value(self, x: Tensor, t: Tensor | float) -> Tensor:
         return self.evaluate(x, t).value

@@ -376,3 +376,29 @@ def test_sizes_and_default_disturbance():
     # H = max_u (1 - 3) u = 2; the zero disturbance box contributes nothing
     torch.testing.assert_close(nd.hamiltonian(x, p), torch.full((7,), 2.0, dtype=torch.float64))
     torch.testing.assert_close(nd.dissipation_bound(x), torch.ones(7, 2, dtype=torch.float64))
+
+
+def test_affine_terms_fast_path_matches_torch():
+    rng = np.random.default_rng(11)
+    for dyn in (CartPole(pole_length=0.7, gear=3.0), DoubleIntegrator(disturbance=0.2)):
+        for x in rng.uniform(-4, 4, (50, dyn.state_dim)):
+            f0, G, D = dyn.affine_terms(x)
+            xt = torch.tensor(x)
+            np.testing.assert_allclose(f0, dyn.f0(xt).numpy(), rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(G, dyn.G(xt).numpy(), rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(D, dyn.D(xt).numpy(), rtol=1e-13, atol=1e-13)
+        # numpy batches run through the same formulas
+        xs = rng.uniform(-4, 4, (7, dyn.state_dim))
+        np.testing.assert_allclose(dyn.f0(xs), dyn.f0(torch.tensor(xs)).numpy(), rtol=1e-13)
+        assert dyn.G(xs).shape == (7, dyn.state_dim, dyn.control_dim)
+
+
+def test_affine_terms_falls_back_for_torch_only_dynamics():
+    class TorchOnly(DoubleIntegrator):
+        def f0(self, x):
+            return torch.stack([torch.sin(x[..., 1]), torch.zeros_like(x[..., 1])], -1)
+
+    dyn = TorchOnly()
+    f0, G, _ = dyn.affine_terms(np.array([0.0, 0.5]))
+    np.testing.assert_allclose(f0, [math.sin(0.5), 0.0])
+    np.testing.assert_allclose(G, [[0.0], [1.0]])

@@ -20,9 +20,10 @@ from typing import Literal
 import numpy as np
 import torch
 from numpy.typing import ArrayLike
+from torch import Tensor
 
 from deepra.dynamics import ControlAffineDynamics
-from deepra.filter.qp import CvxpyBoxQP, QPSolution, solve_box_halfspace
+from deepra.filter.qp import CvxpyBoxQP, QPSolution, box_argmax, solve_box_halfspace
 from deepra.value import ValueFunction
 
 SolverName = Literal["auto", "closed_form", "cvxpy"]
@@ -92,6 +93,10 @@ class SafetyFilter:
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
         self.hi = dynamics.u_hi.numpy().astype(np.float64)
+        self._lo1, self._hi1 = float(self.lo[0]), float(self.hi[0])
+        self.horizon = float(value_fn.horizon)
+        cd, rd = dynamics.disturbance_box(dynamics.d_lo)
+        self._cd, self._rd = cd.numpy().astype(np.float64), rd.numpy().astype(np.float64)
         self.qp: CvxpyBoxQP | None = None
         if self.solver == "cvxpy":
             self.qp = CvxpyBoxQP(self.lo, self.hi, cvxpy_solver, cvxpy_options)
@@ -99,59 +104,63 @@ class SafetyFilter:
     # --- inputs ---------------------------------------------------------------------------
     def _check(
         self, x: ArrayLike, tau: ArrayLike, u_nom: ArrayLike
-    ) -> tuple[torch.Tensor, float, np.ndarray]:
+    ) -> tuple[np.ndarray, float, np.ndarray]:
         n, m = self.dynamics.state_dim, self.dynamics.control_dim
-        x_t = torch.as_tensor(x, dtype=torch.float64)
-        if x_t.shape != (n,):
-            raise ValueError(f"state must have shape ({n},), got {tuple(x_t.shape)}")
-        if not bool(torch.isfinite(x_t).all()):
-            raise ValueError(f"state is not finite: {x_t.tolist()}")
+        x_a = np.asarray(x, dtype=np.float64)
+        if x_a.shape != (n,):
+            raise ValueError(f"state must have shape ({n},), got {x_a.shape}")
         u = np.asarray(u_nom, dtype=np.float64)
         if u.shape != (m,):
             raise ValueError(f"nominal action must have shape ({m},), got {u.shape}")
-        if not np.isfinite(u).all():
+        # One sum tells finite inputs apart cheaply; the full check only runs when it fails.
+        if not math.isfinite(float(x_a.sum())) and not np.isfinite(x_a).all():
+            raise ValueError(f"state is not finite: {x_a.tolist()}")
+        if not math.isfinite(float(u.sum())) and not np.isfinite(u).all():
             raise ValueError(f"nominal action is not finite: {u.tolist()}")
-        tau_arr = np.asarray(tau, dtype=np.float64)
-        if tau_arr.shape != ():
-            raise ValueError(f"time-to-go must be a scalar, got shape {tau_arr.shape}")
-        tau_f = float(tau_arr)
+        if isinstance(tau, int | float):
+            tau_f = float(tau)
+        else:
+            tau_arr = np.asarray(tau, dtype=np.float64)
+            if tau_arr.shape != ():
+                raise ValueError(f"time-to-go must be a scalar, got shape {tau_arr.shape}")
+            tau_f = float(tau_arr)
         if not (math.isfinite(tau_f) and tau_f >= 0):
             raise ValueError(f"time-to-go must be finite and >= 0, got {tau_f}")
-        return x_t, tau_f, u
+        return x_a, tau_f, u
 
     # --- the constraint ---------------------------------------------------------------------
     def constraint(self, x: ArrayLike, tau: float) -> tuple[float, np.ndarray, float, np.ndarray]:
         """``(V, a, b, grad V)`` of the paper's constraint ``a . u >= b`` (no extra margin)."""
-        x_t, tau_f, _ = self._check(x, tau, np.zeros(self.dynamics.control_dim))
-        return self._constraint(x_t, tau_f)
+        x_a, tau_f, _ = self._check(x, tau, np.zeros(self.dynamics.control_dim))
+        return self._constraint(x_a, tau_f)
 
-    def _constraint(
-        self, x: torch.Tensor, tau: float
-    ) -> tuple[float, np.ndarray, float, np.ndarray]:
-        horizon = float(self.value_fn.horizon)
-        frozen = tau > horizon
-        ev = self.value_fn.evaluate(x, -min(tau, horizon))
-        v = float(ev.value)
-        # The filter's own rule, not left to the value function: frozen value, no V_t.
-        vt = 0.0 if frozen else float(ev.dvdt)
-        p = ev.grad.to(torch.float64)
-        dyn = self.dynamics
-        a = (p @ dyn.G(x)).numpy()
-        s = p @ dyn.D(x)
-        cd, rd = dyn.disturbance_box(x)
-        worst_d = float(s @ cd - s.abs() @ rd)
-        b = -float(self.alpha(v)) - vt - float(p @ dyn.f0(x)) - worst_d
-        return v, a, b, p.numpy()
+    def _constraint(self, x: np.ndarray, tau: float) -> tuple[float, np.ndarray, float, np.ndarray]:
+        horizon = self.horizon
+        v, vt, p = self.value_fn.evaluate_one(x, -min(tau, horizon))
+        if tau > horizon:  # the filter's own rule, not left to the value function
+            vt = 0.0
+        f0, G, D = self.dynamics.affine_terms(x)
+        if not math.isfinite(float(p.sum())):
+            return v, np.full(self.dynamics.control_dim, math.nan), math.nan, p
+        a = p @ G  # kept when only V or V_t is not finite: the fallback still uses grad V
+        if not (math.isfinite(v) and math.isfinite(vt)):
+            return v, a, math.nan, p
+        s = p @ D
+        worst_d = float(s @ self._cd - np.abs(s) @ self._rd)
+        b = -float(self.alpha(v)) - vt - float(p @ f0) - worst_d
+        return v, a, b, p
 
     # --- one call ---------------------------------------------------------------------------
     def __call__(self, x: ArrayLike, tau: float, u_nom: ArrayLike) -> FilterResult:
         """Filter ``u_nom`` at state ``x`` with time-to-go ``tau``; never raises on numerics."""
-        x_t, tau_f, u_nom = self._check(x, tau, u_nom)
-        v, a, b, grad = self._constraint(x_t, tau_f)
-        if not (math.isfinite(v) and math.isfinite(b) and np.isfinite(a).all()):
-            return self._fallback(
-                x_t, u_nom, v, a, b, grad, "non-finite value, gradient or dynamics", 0.0
-            )
+        x_a, tau_f, u_nom = self._check(x, tau, u_nom)
+        try:
+            v, a, b, _ = self._constraint(x_a, tau_f)
+        except Exception as e:  # a value function failing must not stop training either
+            nan = np.full(self.dynamics.control_dim, math.nan)
+            return self._fallback(u_nom, math.nan, nan, math.nan, f"value error: {e}", 0.0)
+        if not (math.isfinite(v) and math.isfinite(b) and math.isfinite(float(a.sum()))):
+            return self._fallback(u_nom, v, a, b, "non-finite value, gradient or dynamics", 0.0)
         start = time.perf_counter()
         try:
             sol = self._solve(u_nom, a, b + self.margin)
@@ -159,13 +168,17 @@ class SafetyFilter:
             sol = QPSolution(None, f"solver exception: {type(e).__name__}: {e}")
         elapsed = time.perf_counter() - start
         if not sol.ok:
-            return self._fallback(x_t, u_nom, v, a, b, grad, sol.status, elapsed)
+            return self._fallback(u_nom, v, a, b, sol.status, elapsed)
         u = sol.u
+        if u.size == 1:
+            change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
+        else:
+            change, slack = float(np.max(np.abs(u - u_nom))), float(a @ u - b)
         return FilterResult(
             action=u,
-            intervened=bool(np.max(np.abs(u - u_nom)) > 1e-9),
+            intervened=change > 1e-9,
             value=v,
-            margin=float(a @ u - b),
+            margin=slack,
             fallback=False,
             reason=None,
             solve_time_s=elapsed,
@@ -174,27 +187,25 @@ class SafetyFilter:
     def _solve(self, u_nom: np.ndarray, a: np.ndarray, b: float) -> QPSolution:
         if self.qp is not None:
             return self.qp.solve(u_nom, a, b)
+        if a.size == 1:  # the cartpole's case, in plain floats (numpy costs ~10 us here)
+            lo, hi, a0, un = self._lo1, self._hi1, float(a[0]), float(u_nom[0])
+            u0 = min(max(un, lo), hi)
+            if a0 * u0 >= b:
+                return QPSolution(np.array([u0]), "optimal")
+            if a0 * (hi if a0 > 0 else lo if a0 < 0 else (lo + hi) / 2) < b:
+                return QPSolution(None, "infeasible")
+            return QPSolution(np.array([min(max(b / a0, lo), hi)]), "optimal")
         return solve_box_halfspace(u_nom, a, b, self.lo, self.hi)
 
     def _fallback(
-        self,
-        x: torch.Tensor,
-        u_nom: np.ndarray,
-        v: float,
-        a: np.ndarray,
-        b: float,
-        grad: np.ndarray,
-        reason: str,
-        elapsed: float,
+        self, u_nom: np.ndarray, v: float, a: np.ndarray, b: float, reason: str, elapsed: float
     ) -> FilterResult:
-        """The HJ optimal control ``argmax_u min_d grad V . f``; the box centre if undefined."""
-        centre = (self.lo + self.hi) / 2
-        u = centre
-        if np.isfinite(grad).all():
-            u_opt = self.dynamics.optimal_control(x, torch.as_tensor(grad)).numpy()
-            if np.isfinite(u_opt).all():
-                u = u_opt
-        slack = float(a @ u - b) if np.isfinite(a).all() and math.isfinite(b) else math.nan
+        """The HJ optimal control ``argmax_u grad V . G u`` (the disturbance term does not
+        depend on ``u``, so this is ``argmax_u min_d grad V . f``); the box centre if ``a`` is
+        not finite."""
+        finite = bool(np.isfinite(a).all())
+        u = box_argmax(a, self.lo, self.hi) if finite else (self.lo + self.hi) / 2
+        slack = float(a @ u - b) if finite and math.isfinite(b) else math.nan
         return FilterResult(
             action=u,
             intervened=bool(np.max(np.abs(u - u_nom)) > 1e-9),
@@ -204,3 +215,116 @@ class SafetyFilter:
             reason=f"fallback to optimal control: {reason}",
             solve_time_s=elapsed,
         )
+
+    # --- many states at once (evaluation, plots, vectorised rollouts) ------------------------
+    def filter_batch(
+        self, x: Tensor | ArrayLike, tau: Tensor | ArrayLike, u_nom: Tensor | ArrayLike
+    ) -> BatchFilterResult:
+        """The closed form over a batch: ``x (B, n)``, ``tau`` scalar or ``(B,)``, ``u_nom (B, m)``.
+
+        Same answers as :meth:`__call__` with the closed-form solver (float64, on the device
+        of ``x``); rows whose QP is infeasible or whose value is not finite fall back to the
+        optimal control, as in a single call.
+        """
+        n, m = self.dynamics.state_dim, self.dynamics.control_dim
+        x = torch.as_tensor(x, dtype=torch.float64)
+        dev = x.device
+        u_nom = torch.as_tensor(u_nom, dtype=torch.float64, device=dev)
+        if x.ndim != 2 or x.shape[1] != n:
+            raise ValueError(f"states must have shape (B, {n}), got {tuple(x.shape)}")
+        bsz = x.shape[0]
+        if u_nom.shape != (bsz, m):
+            raise ValueError(
+                f"nominal actions must have shape ({bsz}, {m}), got {tuple(u_nom.shape)}"
+            )
+        tau = torch.as_tensor(tau, dtype=torch.float64, device=dev)
+        if tau.ndim == 0:
+            tau = tau.expand(bsz)
+        if tau.shape != (bsz,):
+            raise ValueError(
+                f"time-to-go must be a scalar or shape ({bsz},), got {tuple(tau.shape)}"
+            )
+        for name, arr in (("states", x), ("nominal actions", u_nom), ("time-to-go", tau)):
+            if not bool(torch.isfinite(arr).all()):
+                raise ValueError(f"{name} are not all finite")
+        if bool((tau < 0).any()):
+            raise ValueError("time-to-go must be >= 0")
+
+        frozen = tau > self.horizon
+        ev = self.value_fn.evaluate(x, -tau.clamp(max=self.horizon))
+        v = ev.value.to(torch.float64)
+        vt = torch.where(frozen, torch.zeros_like(v), ev.dvdt.to(torch.float64))
+        p = ev.grad.to(torch.float64)
+        dyn = self.dynamics
+        a = (p.unsqueeze(-2) @ dyn.G(x)).squeeze(-2)
+        s = (p.unsqueeze(-2) @ dyn.D(x)).squeeze(-2)
+        cd, rd = dyn.disturbance_box(x)
+        worst_d = (s * cd - s.abs() * rd).sum(-1)
+        b = -self.alpha(v) - vt - (p * dyn.f0(x)).sum(-1) - worst_d
+        lo = self.dynamics.u_lo.to(dev, torch.float64).expand(bsz, m)
+        hi = self.dynamics.u_hi.to(dev, torch.float64).expand(bsz, m)
+        u, feasible = _project_batch(u_nom, a, b + self.margin, lo, hi)
+        finite = torch.isfinite(v) & torch.isfinite(b) & torch.isfinite(a).all(-1)
+        fallback = ~(feasible & finite)
+        u_opt = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))
+        u_opt = torch.where(torch.isfinite(a), u_opt, (lo + hi) / 2)
+        u = torch.where(fallback.unsqueeze(-1), u_opt, u)
+        return BatchFilterResult(
+            action=u,
+            intervened=(u - u_nom).abs().amax(-1) > 1e-9,
+            value=v,
+            margin=(a * u).sum(-1) - b,
+            fallback=fallback,
+        )
+
+
+@dataclass(frozen=True)
+class BatchFilterResult:
+    """:class:`FilterResult` for a batch, as tensors: ``action (B, m)``, the rest ``(B,)``."""
+
+    action: Tensor
+    intervened: Tensor
+    value: Tensor
+    margin: Tensor
+    fallback: Tensor
+
+
+def _project_batch(
+    u_nom: Tensor, a: Tensor, b: Tensor, lo: Tensor, hi: Tensor
+) -> tuple[Tensor, Tensor]:
+    """Row-wise :func:`solve_box_halfspace`: the projection and whether it exists.
+
+    The multiplier walk of the scalar version, vectorised: ``phi(lam) = a . clip(u_nom +
+    lam a)`` is evaluated at every row's sorted kinks at once, and the segment that crosses
+    ``b`` is interpolated linearly (exact, since ``phi`` is piecewise linear).
+    """
+    u0 = torch.minimum(torch.maximum(u_nom, lo), hi)
+    vertex = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))
+    feasible = (a * vertex).sum(-1) >= b
+    done = (a * u0).sum(-1) >= b
+    scale = a.abs().amax(-1, keepdim=True).clamp(min=1e-300)
+    a_hat = a / scale
+    nz = a_hat != 0
+    with torch.no_grad():
+        safe = torch.where(nz, a_hat, torch.ones_like(a_hat))
+        kinks = torch.cat([(lo - u_nom) / safe, (hi - u_nom) / safe], dim=-1)
+        kinks = torch.where(torch.cat([nz, nz], -1) & (kinks > 0), kinks, torch.zeros_like(kinks))
+        lam = torch.cat([torch.zeros_like(kinks[:, :1]), kinks.sort(-1).values], dim=-1)
+        pts = torch.minimum(
+            torch.maximum(
+                u_nom.unsqueeze(1) + lam.unsqueeze(-1) * a_hat.unsqueeze(1), lo.unsqueeze(1)
+            ),
+            hi.unsqueeze(1),
+        )
+        phi = (pts * a.unsqueeze(1)).sum(-1)  # nondecreasing in lam
+        hit = phi >= b.unsqueeze(-1)
+        j = hit.to(torch.int8).argmax(-1).clamp(min=1)  # first kink at or past b
+        any_hit = hit.any(-1)
+        lam0, lam1 = lam.gather(1, (j - 1)[:, None])[:, 0], lam.gather(1, j[:, None])[:, 0]
+        phi0, phi1 = phi.gather(1, (j - 1)[:, None])[:, 0], phi.gather(1, j[:, None])[:, 0]
+        gap = torch.where(phi1 > phi0, phi1 - phi0, torch.ones_like(phi1))
+        lam_star = lam0 + (b - phi0).clamp(min=0) * (lam1 - lam0) / gap
+        u = torch.minimum(torch.maximum(u_nom + lam_star[:, None] * a_hat, lo), hi)
+        u = torch.where(any_hit[:, None], u, vertex)  # rounding kept phi just below b
+        u = torch.where(done[:, None], u0, u)
+    return u, feasible

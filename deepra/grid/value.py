@@ -13,10 +13,13 @@ is returned with ``dV/dt = 0``; for ``t > 0`` the value at ``t = 0`` with ``dV/d
 
 from __future__ import annotations
 
+import bisect
 import itertools
+import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -53,6 +56,7 @@ class GridValue(ValueFunction):
             strides[i] = strides[i + 1] * grid.shape[i + 1]
         self._strides = strides
         self._corners = list(itertools.product((0, 1), repeat=grid.ndim))
+        self._one: _OneState | None = None  # the single-state tables, built on first use
 
     def at_time(self, t: float) -> Tensor:
         """The value on the grid nodes at time ``t`` (linear in time between slices)."""
@@ -149,5 +153,120 @@ class GridValue(ValueFunction):
             grad=grad.reshape(*batch, n).to(out_dtype),
         )
 
+    def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
+        """One state on the CPU in numpy: the same interpolant as :meth:`evaluate`.
+
+        No input checks beyond what the caller (the filter) has already done: ``x`` is a
+        finite float64 array of shape ``(n,)`` and ``t`` a finite float.
+        """
+        if self._one is None:
+            self._one = _OneState(self)
+        return self._one(x, t)
+
     def __repr__(self) -> str:
         return f"GridValue({self.grid.describe()}, {self.times.numel()} times over [{-self.horizon:g}, 0])"
+
+
+class _OneState:
+    """Precomputed tables for :meth:`GridValue.evaluate_one` (about 20 us per call).
+
+    The 2^n corners of the cell are gathered with one fancy index per time slice, and value
+    and gradient come from one small matrix product: row 0 of ``W`` holds the multilinear
+    weights, row ``i + 1`` their derivative along axis ``i``.
+    """
+
+    def __init__(self, gv: GridValue) -> None:
+        n = gv.state_dim
+        self.axes = gv.grid.axes
+        vals = gv.values.detach()
+        self.flat = vals.reshape(vals.shape[0], -1).cpu().numpy()
+        self.times = gv.times.tolist()
+        self.strides = gv._strides
+        bits = np.array(gv._corners, dtype=bool)  # (2^n, n)
+        self.bits = bits
+        self.offsets = bits.astype(np.int64) @ np.array(self.strides, dtype=np.int64)
+        # W[c, r] = prod_i q[IDX[c, r, i]] with q = [1-f_0, f_0, ..., 1-f_{n-1}, f_{n-1}, -1, 1]:
+        # row r = 0 takes (1-f_i or f_i) on every axis, row r = i + 1 swaps axis i's factor
+        # for the derivative of the linear hat (-1 or +1). One gather and one product.
+        idx = 2 * np.arange(n)[None, None, :] + bits[:, None, :].astype(np.int64)
+        idx = np.repeat(idx, n + 1, axis=1)
+        for i in range(n):
+            idx[:, i + 1, i] = 2 * n + bits[:, i].astype(np.int64)
+        self.weight_idx = idx
+        self.q = np.empty(2 * n + 2)
+        self.q[2 * n :] = (-1.0, 1.0)
+        self.params = [
+            (
+                a.periodic,
+                a.lo,
+                a.hi,
+                a.n,
+                a.spacing,
+                a.stretch,
+                a.xi0,
+                a.scale if a.stretch else 1.0,
+                a.centre,
+            )
+            for a in self.axes
+        ]
+
+    def __call__(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
+        n = len(self.params)
+        q = self.q.copy()  # per call, so concurrent callers cannot mix weights
+        dpos = np.empty(n)
+        base = 0
+        wrap = None
+        outside = 0.0
+        for i, (periodic, lo, hi, na, h, beta, xi0, scale, centre) in enumerate(self.params):
+            xi = float(x[i])
+            if periodic:
+                xi = (xi - lo) % (hi - lo) + lo
+            else:
+                outside = max(outside, lo - xi, xi - hi)
+                xi = min(max(xi, lo), hi)
+            if beta:
+                c = xi0 + math.asinh((xi - centre) / scale) / beta
+                pos = c / h
+                dpos[i] = 1.0 / (h * scale * beta * math.cosh(beta * (c - xi0)))
+            else:
+                pos = (xi - lo) / h
+                dpos[i] = 1.0 / h
+            if periodic:
+                pos %= na
+                k0 = min(int(pos), na - 1)
+                if k0 == na - 1:  # the cell that closes the circle: its upper node is node 0
+                    wrap = (wrap or []) + [i]
+            else:
+                k0 = min(max(int(pos), 0), na - 2)
+            f = min(max(pos - k0, 0.0), 1.0)
+            q[2 * i] = 1.0 - f
+            q[2 * i + 1] = f
+            base += k0 * self.strides[i]
+        idx = base + self.offsets
+        if wrap:
+            for i in wrap:
+                idx = idx - self.bits[:, i] * (self.params[i][3] * self.strides[i])
+
+        ts = self.times
+        nt = len(ts)
+        if nt == 1:
+            k, wt, dt = 0, 0.0, math.inf
+        else:
+            tc = min(max(t, ts[0]), ts[-1])
+            k = min(max(bisect.bisect_right(ts, tc) - 1, 0), nt - 2)
+            dt = ts[k + 1] - ts[k]
+            wt = (tc - ts[k]) / dt
+            if t < ts[0] or t > ts[-1]:
+                dt = math.inf
+        k1 = min(k + 1, nt - 1)
+        corner_vals = self.flat[np.array(((k,), (k1,))), idx].T.astype(np.float64)  # (2^n, 2)
+
+        w = q[self.weight_idx].prod(axis=-1)  # (2^n, n + 1)
+        res = w.T @ corner_vals  # (n + 1, 2): value and d/dpos_i at both slices
+        lo_v, hi_v = res[0]
+        value = (1 - wt) * lo_v + wt * hi_v
+        dvdt = (hi_v - lo_v) / dt
+        grad = ((1 - wt) * res[1:, 0] + wt * res[1:, 1]) * dpos
+        if outside > 0:
+            value = min(value, -outside)
+        return float(value), float(dvdt), grad

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from deepra.dynamics import ControlAffineDynamics
@@ -76,6 +76,10 @@ def test_closed_form_feasible_and_optimal(inst):
 @given(instances(m=1, any_a=True))
 def test_closed_form_matches_brute_force_in_1d(inst):
     u_nom, a, b, lo, hi = inst
+    # With subnormal a and b, a * u rounds to a few representable values, so the brute
+    # force's float-feasible set is no longer the half-line a u >= b (found by hypothesis:
+    # a = -5e-324, b = 1e-323); feasibility there is covered by the test above.
+    assume(a[0] == 0 or abs(a[0]) > 1e-300)
     sol = solve_box_halfspace(u_nom, a, b, lo, hi)
     grid = np.linspace(lo[0], hi[0], 20001)
     ok = grid[a[0] * grid >= b]
@@ -393,3 +397,58 @@ def test_with_a_grid_value_and_the_double_integrator():
         r = filt(x, tau, np.array([-1.0]))
         assert not r.fallback and r.intervened
         assert r.action[0] == pytest.approx(b / 0.8) and r.margin == pytest.approx(0.0)
+
+
+# --- the batched closed form ----------------------------------------------------------------
+
+
+@FAST
+@given(st.integers(1, 3).flatmap(lambda m: st.lists(instances(m=m), min_size=1, max_size=8)))
+def test_batched_projection_is_the_scalar_closed_form(batch):
+    from deepra.filter.filter import _project_batch
+
+    # One box per batch (the filter's case); the instances' own boxes are reused row-wise.
+    u_nom, a, b, lo, hi = (np.stack([inst[i] for inst in batch]) for i in range(5))
+    u, feasible = _project_batch(*(torch.tensor(v) for v in (u_nom, a, b, lo, hi)))
+    for i in range(len(batch)):
+        sol = solve_box_halfspace(u_nom[i], a[i], float(b[i]), lo[i], hi[i])
+        assert bool(feasible[i]) == sol.ok
+        if sol.ok:
+            np.testing.assert_allclose(u[i].numpy(), sol.u, atol=1e-9)
+
+
+def test_batched_filter_matches_single_calls_on_a_cartpole_grid_value():
+    from deepra.dynamics import CartPole
+    from deepra.grid import Grid, GridValue
+
+    dyn = CartPole()
+    grid = Grid.from_bounds([-1.9, -np.pi, -6, -8], [1.9, np.pi, 6, 8], [5, 6, 5, 5], (1,))
+    rng = np.random.default_rng(5)
+    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
+    gv = GridValue(grid, times, torch.tensor(rng.standard_normal((3, *grid.shape))))
+    filt = SafetyFilter(dyn, gv, alpha=5.0, margin=0.05)
+    n = 300
+    x = rng.uniform([-2, -4, -7, -9], [2, 4, 7, 9], (n, 4))
+    tau = rng.uniform(0, 2.0, n)  # beyond the 1 s horizon too
+    u_nom = rng.uniform(-1.5, 1.5, (n, 1))
+    out = filt.filter_batch(torch.tensor(x), torch.tensor(tau), torch.tensor(u_nom))
+    assert out.fallback.any() and (~out.fallback).any() and out.intervened.any()
+    for i in range(n):
+        r = filt(x[i], float(tau[i]), u_nom[i])
+        assert bool(out.fallback[i]) == r.fallback
+        np.testing.assert_allclose(out.action[i].numpy(), r.action, atol=1e-12)
+        assert bool(out.intervened[i]) == r.intervened
+        assert float(out.value[i]) == pytest.approx(r.value, abs=1e-12)
+        assert float(out.margin[i]) == pytest.approx(r.margin, abs=1e-9)
+
+
+def test_batched_filter_rejects_bad_shapes():
+    filt = SafetyFilter(Affine(G2), FakeValue())
+    with pytest.raises(ValueError, match=r"states must have shape \(B, 2\)"):
+        filt.filter_batch(torch.zeros(3), 1.0, torch.zeros(3, 2))
+    with pytest.raises(ValueError, match=r"nominal actions must have shape \(3, 2\)"):
+        filt.filter_batch(torch.zeros(3, 2), 1.0, torch.zeros(3, 1))
+    with pytest.raises(ValueError, match="not all finite"):
+        filt.filter_batch(torch.zeros(3, 2), torch.tensor([1.0, np.nan, 1.0]), torch.zeros(3, 2))
+    with pytest.raises(ValueError, match=">= 0"):
+        filt.filter_batch(torch.zeros(3, 2), -1.0, torch.zeros(3, 2))

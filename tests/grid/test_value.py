@@ -279,3 +279,37 @@ def test_constructor_checks():
         GridValue(grid, TIMES, torch.zeros(3, 4, 7))
     with pytest.raises(ValueError, match="strictly increasing"):
         GridValue(grid, torch.tensor([0.0, -1.0, -0.5]), torch.zeros(3, *grid.shape))
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_evaluate_one_is_the_batched_interpolant(dtype):
+    # A 4-D grid with every kind of axis (bounded, periodic, two stretched), random data,
+    # states inside, outside, on the periodic seam and times beyond both ends: the numpy
+    # single-state path must give what the torch batched path gives.
+    grid = Grid(
+        (
+            Axis(-1.9, 1.9, 6),
+            Axis(-math.pi, math.pi, 7, periodic=True),
+            Axis(-6.0, 6.0, 5, stretch=4.0, centre=0.0),
+            Axis(-8.0, 8.0, 6, stretch=3.0, centre=1.0),
+        )
+    )
+    rng = np.random.default_rng(7)
+    times = torch.tensor([-2.0, -1.2, -0.5, 0.0], dtype=torch.float64)
+    gv = GridValue(grid, times, torch.tensor(rng.standard_normal((4, *grid.shape)), dtype=dtype))
+    lo = np.array([-1.9, -math.pi, -6.0, -8.0])
+    x = rng.uniform(lo - 0.5, -lo + 0.5, (400, 4))
+    x[:20, 1] = math.pi - 1e-12
+    x[20:40, 1] = -math.pi
+    x[40:60, 1] += 4 * math.pi
+    x[60:70] = grid.states().reshape(-1, 4)[rng.integers(0, 6 * 7 * 5 * 6, 10)].numpy()
+    t = rng.uniform(-2.5, 0.5, 400)
+    t[:10] = times.numpy()[rng.integers(0, 4, 10)]
+    ev = gv.evaluate(torch.tensor(x), torch.tensor(t))
+    for i in range(len(x)):
+        v, vt, g = gv.evaluate_one(x[i], float(t[i]))
+        assert v == pytest.approx(float(ev.value[i]), abs=1e-5 if dtype == torch.float32 else 1e-11)
+        assert vt == pytest.approx(float(ev.dvdt[i]), abs=1e-4 if dtype == torch.float32 else 1e-10)
+        np.testing.assert_allclose(
+            g, ev.grad[i].numpy(), atol=1e-4 if dtype == torch.float32 else 1e-10
+        )
