@@ -1,0 +1,37 @@
+# A small recipe that trains in about a minute on one CPU core for a 2-D problem (tuned on
+# the double integrator, conf/problem/double_integrator.yaml), and is a smoke-test size for
+# the cartpole. Everything not set here comes from gpu.yaml.
+#
+# Measured on the double integrator (1 thread, 8000 iterations of 1000 points, IoU of V >= 0
+# against a 201^2 grid, mean of t = -0.5, -1, -1.5, -2; seeds 0/1/2 where three are given):
+#   boundary: loss                              0.969 / 0.962 / 0.964
+#   boundary: construction, terminal_decay 0.05 0.955 / 0.939
+#   boundary: construction, terminal_decay null 0.827
+# The box target's L-infinity distance has ridges that an exact-construction V keeps in
+# place for every tau (see deepra/neural/model.py), hence the boundary loss here.
+defaults:
+  - gpu
+  - _self_
+
+model:
+  width: 64
+  depth: 3
+  omega_0: 10.0             # 30 is too rough for a 64-wide network: slower and less accurate
+  boundary: loss
+loss:
+  norm: l1                  # beat l2 on the double integrator (0.93 vs 0.90 at 3000 iterations)
+sampling:
+  batch_size: 1000
+  terminal_share: 0.1
+curriculum:
+  pretrain_iterations: 500
+optim:
+  lr: 2.0e-3
+  lr_final: 1.0e-5
+  schedule: cosine
+train:
+  iterations: 8000
+  checkpoint_every: 1000
+  log_every: 50
+  eval_every: 1000
+  image_every: 4000

@@ -1,0 +1,47 @@
+# The DeepReach recipe (REFERENCE.md, "DeepReach") with this project's two changes: periodic
+# coordinates as sin/cos features and the terminal condition imposed by construction.
+# Sized for a GPU: 3 x 512 sine layers, 65,000 fresh points per iteration, 100k iterations.
+model:
+  width: 512
+  depth: 3                  # sine layers; a linear output layer follows
+  omega_0: 30.0
+  init: deepreach           # deepreach: first layer U(+-1/n), others U(+-sqrt(6/n)/omega_0) | torch
+  input: features           # features: periodic dims as sin/cos | raw: angles / (angle_margin pi)
+  angle_margin: 1.2         # raw input only
+  boundary: construction    # construction: V = w min(l, g) + tau NN | loss: DeepReach's boundary loss
+  terminal_decay: null      # construction: w = exp(-tau / (terminal_decay horizon)); null: w = 1
+  output_scale: 1.0
+loss:
+  norm: l1                  # l1 | l2 of the VI residual (and of the boundary error)
+  boundary_weight: 1.0      # boundary: loss only; the starting weight
+  adaptive_weight: true     # weight <- ratio of the PDE and boundary gradient norms (EMA)
+  adaptive_every: 10
+  adaptive_momentum: 0.9
+  max_boundary_weight: 1.0e4
+sampling:
+  batch_size: 65000
+  terminal_share: 0.02      # always some points at tau = 0
+  near_boundary_share: 0.0  # share drawn near the target / failure boundaries
+  near_boundary_band: 0.1
+  near_boundary_pool: 4
+curriculum:
+  pretrain_iterations: 2000 # tau_max = 0 for these
+  widen_iterations: null    # tau_max grows to the horizon over the rest of training
+optim:
+  lr: 2.0e-5
+  lr_final: 2.0e-5
+  schedule: constant        # constant | cosine (from lr to lr_final)
+  betas: [0.9, 0.999]
+  grad_clip: null
+train:
+  iterations: 100000
+  seed: 0
+  device: auto              # auto: cuda if available | cpu | cuda | cuda:N
+  dtype: float32
+  threads: null             # torch CPU threads; null: torch's default
+  checkpoint_every: 1000
+  log_every: 100
+  eval_every: 2000
+  image_every: 10000
+  progress: true
+  tensorboard: true

@@ -1,0 +1,142 @@
+"""The training loss: residual of the variational inequality the grid solver solves.
+
+With ``t in [-T, 0]`` (``t = 0`` the deadline) and ``V_t = dV/dt`` (``t`` increasing toward the
+deadline, so ``V_t = -dV/dtau``), REFERENCE.md's inequalities are
+
+* tube: ``0 = min{g - V, max{l - V, V_t + H(x, grad V)}}``,
+* set and avoid: ``0 = min{g - V, V_t + H(x, grad V)}``,
+
+with ``H`` the problem dynamics' own Hamiltonian ``max_u min_d grad V . f``. The residual is
+the right-hand side; its L1 or L2 mean is the PDE loss. Derivatives come from autograd
+(``create_graph=True`` while training, so the loss can be differentiated again).
+
+``boundary: loss`` networks also get DeepReach's boundary loss ``|V(x, 0) - V0(x)|`` with a
+weight adapted from the ratio of the two losses' parameter-gradient norms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from deepra.neural.model import ValueNetwork, dataclass_from_config
+from deepra.problem import Mode, ReachAvoidProblem
+
+NORMS = ("l1", "l2")
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """The ``neural.loss`` config node."""
+
+    norm: str  # l1 | l2, for the PDE and the boundary loss alike
+    boundary_weight: float  # initial weight of the boundary loss (boundary: loss only)
+    adaptive_weight: bool  # adapt that weight from the gradient-norm ratio
+    adaptive_every: int  # iterations between weight updates
+    adaptive_momentum: float  # weight <- m weight + (1 - m) ratio
+    max_boundary_weight: float  # cap, so a vanishing boundary gradient cannot blow it up
+
+    def __post_init__(self) -> None:
+        if self.norm not in NORMS:
+            raise ValueError(f"unknown loss norm {self.norm!r}; expected one of {NORMS}")
+        if not self.boundary_weight >= 0 or not self.max_boundary_weight > 0:
+            raise ValueError("loss boundary_weight must be >= 0 and max_boundary_weight > 0")
+        if self.adaptive_every < 1:
+            raise ValueError(f"loss adaptive_every must be >= 1, got {self.adaptive_every}")
+        if not 0 <= self.adaptive_momentum < 1:
+            raise ValueError(
+                f"loss adaptive_momentum must be in [0, 1), got {self.adaptive_momentum}"
+            )
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> LossConfig:
+        return dataclass_from_config(cls, cfg, "neural.loss")
+
+    def to_config(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Derivatives:
+    """``V``, ``dV/dt`` and ``grad_x V`` at a batch, shapes ``(N,)``, ``(N,)``, ``(N, n)``."""
+
+    value: Tensor
+    dvdt: Tensor
+    grad: Tensor
+
+
+def derivatives(model: ValueNetwork, x: Tensor, t: Tensor, create_graph: bool) -> Derivatives:
+    """``V`` and its exact derivatives in ``x`` and ``t`` (``tau = -t``) by autograd."""
+    x = x.detach().requires_grad_(True)
+    t = t.detach().requires_grad_(True)
+    with torch.enable_grad():
+        v = model(x, -t)
+        gx, gt = torch.autograd.grad(v.sum(), (x, t), create_graph=create_graph)
+    if not create_graph:
+        v = v.detach()
+    return Derivatives(v, gt, gx)
+
+
+def vi_residual(
+    mode: Mode, value: Tensor, dvdt: Tensor, ham: Tensor, l: Tensor | None, g: Tensor
+) -> Tensor:
+    """Right-hand side of the mode's variational inequality (zero for the exact ``V``)."""
+    dyn = dvdt + ham
+    if Mode(mode) is Mode.TUBE:
+        dyn = torch.maximum(l - value, dyn)
+    return torch.minimum(g - value, dyn)
+
+
+def residual(problem: ReachAvoidProblem, x: Tensor, d: Derivatives) -> Tensor:
+    """The VI residual of ``problem`` at states ``x`` for value and derivatives ``d``."""
+    ham = problem.dynamics.hamiltonian(x, d.grad)
+    g = problem.safety_function(x)
+    l = problem.target_function(x) if problem.mode is Mode.TUBE else None
+    return vi_residual(problem.mode, d.value, d.dvdt, ham, l, g)
+
+
+def reduce(r: Tensor, norm: str) -> Tensor:
+    """Mean absolute (``l1``) or mean squared (``l2``) residual."""
+    if norm == "l1":
+        return r.abs().mean()
+    if norm == "l2":
+        return r.square().mean()
+    raise ValueError(f"unknown loss norm {norm!r}; expected one of {NORMS}")
+
+
+def grad_norm(loss: Tensor, params: list[nn.Parameter]) -> Tensor:
+    """``||d loss / d params||_2`` without touching ``.grad`` (keeps the graph)."""
+    grads = torch.autograd.grad(loss, params, retain_graph=True, allow_unused=True)
+    sq = [g.square().sum() for g in grads if g is not None]
+    return torch.stack(sq).sum().sqrt() if sq else loss.new_zeros(())
+
+
+class AdaptiveWeight:
+    """Boundary-loss weight ``w <- m w + (1 - m) ||grad L_pde|| / ||grad L_bc||``.
+
+    The ratio scales the boundary term so both losses pull on the parameters about equally
+    hard (DeepReach's balancing); the moving average keeps it from jumping every update.
+    """
+
+    def __init__(self, cfg: LossConfig) -> None:
+        self.cfg = cfg
+        self.weight = float(cfg.boundary_weight)
+
+    def update(self, iteration: int, pde: Tensor, bc: Tensor, params: list[nn.Parameter]) -> float:
+        if self.cfg.adaptive_weight and iteration % self.cfg.adaptive_every == 0:
+            g_pde, g_bc = grad_norm(pde, params), grad_norm(bc, params)
+            if float(g_bc) > 0:
+                ratio = float(g_pde / g_bc)
+                m = self.cfg.adaptive_momentum
+                self.weight = min(m * self.weight + (1 - m) * ratio, self.cfg.max_boundary_weight)
+        return self.weight
+
+    def state_dict(self) -> dict[str, float]:
+        return {"weight": self.weight}
+
+    def load_state_dict(self, state: Mapping[str, float]) -> None:
+        self.weight = float(state["weight"])

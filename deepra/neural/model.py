@@ -1,0 +1,209 @@
+"""SIREN value networks over (normalised state, time-to-go), DeepReach style.
+
+``ValueNetwork(x, tau)`` returns ``V`` for states ``x`` (physical units, ``(..., n)``) and
+time-to-go ``tau = -t`` (``(...)``). Two choices shape it (``ModelConfig``):
+
+* ``input``: ``features`` feeds periodic coordinates as ``(sin, cos)`` so ``V`` is periodic
+  by construction and every other coordinate mapped to ``[-1, 1]`` from the problem's grid
+  bounds; ``raw`` mimics DeepReach: periodic coordinates wrapped to ``[-pi, pi)`` and divided
+  by ``angle_margin * pi`` (1.2 in DeepReach), no sin/cos, so ``V`` jumps at the seam.
+* ``boundary``: ``construction`` imposes the terminal condition exactly,
+  ``V = w(tau) V0(x) + tau * s * NN(x, tau)`` with ``V0 = min(l, g)`` (``g`` for avoid-only)
+  and ``s = output_scale``; ``loss`` is DeepReach's original free network ``V = s * NN`` whose
+  terminal condition is learned through a boundary loss.
+
+  ``w = 1`` (``terminal_decay: null``) is DeepReach's exact form. Its weakness: every kink of
+  ``V0`` (box sets give ridges along the diagonals from their corners) stays in ``V`` at the
+  same place for every ``tau``, while the true solution's kinks move, and the smooth network
+  cannot cancel a kink. ``terminal_decay: k`` fades the terminal term,
+  ``w = exp(-tau / (k T))``, so the network alone carries ``V`` once ``tau >> k T``; ``V(x, 0)``
+  is still exactly ``V0``.
+
+The terminal part ``V0`` is computed in the dtype of ``x`` (float64 callers get the exact
+terminal value); only the network itself runs in the model's dtype.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from deepra.problem import ReachAvoidProblem
+
+INPUTS = ("features", "raw")
+BOUNDARIES = ("construction", "loss")
+INITS = ("deepreach", "torch")
+
+
+def dataclass_from_config(cls: type, cfg: Mapping[str, Any] | None, where: str) -> Any:
+    """Build a config dataclass, naming unknown and missing keys in a ``ValueError``."""
+    cfg = dict(cfg or {})
+    known = {f.name for f in fields(cls)}
+    unknown = set(cfg) - known
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
+    missing = known - set(cfg)
+    if missing:
+        raise ValueError(f"{where} is missing key(s) {sorted(missing)}")
+    return cls(**cfg)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The network's shape and parametrisation (the ``neural.model`` config node)."""
+
+    width: int  # neurons per sine layer
+    depth: int  # number of sine layers (the output layer is linear and extra)
+    omega_0: float  # sine frequency factor, sin(omega_0 (W z + b))
+    init: str  # deepreach | torch
+    input: str  # features | raw
+    angle_margin: float  # raw input: periodic coordinates divided by angle_margin * pi
+    boundary: str  # construction | loss
+    terminal_decay: float | None  # construction: w = exp(-tau / (decay T)); null: w = 1
+    output_scale: float  # s in V = w V0 + tau s NN (or V = s NN)
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.depth < 1:
+            raise ValueError(f"model width and depth must be >= 1, got {self.width}, {self.depth}")
+        if not self.omega_0 > 0:
+            raise ValueError(f"model omega_0 must be positive, got {self.omega_0}")
+        for name, value, options in (
+            ("init", self.init, INITS),
+            ("input", self.input, INPUTS),
+            ("boundary", self.boundary, BOUNDARIES),
+        ):
+            if value not in options:
+                raise ValueError(f"unknown model {name} {value!r}; expected one of {options}")
+        if not self.angle_margin >= 1:
+            raise ValueError(f"model angle_margin must be >= 1, got {self.angle_margin}")
+        if self.terminal_decay is not None and not self.terminal_decay > 0:
+            raise ValueError(
+                f"model terminal_decay must be positive or null, got {self.terminal_decay}"
+            )
+        if not self.output_scale > 0:
+            raise ValueError(f"model output_scale must be positive, got {self.output_scale}")
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> ModelConfig:
+        return dataclass_from_config(cls, cfg, "neural.model")
+
+    def to_config(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class Siren(nn.Module):
+    """``depth`` sine layers of ``width`` and a linear output.
+
+    ``init='deepreach'``: first layer ``U(+-1/n_in)``, every later layer (the output too)
+    ``U(+-sqrt(6/n_in)/omega_0)``, so pre-activations stay of order one through the stack.
+    """
+
+    def __init__(self, in_features: int, width: int, depth: int, omega_0: float, init: str) -> None:
+        super().__init__()
+        self.omega_0 = float(omega_0)
+        sizes = [in_features] + [width] * depth
+        self.hidden = nn.ModuleList(
+            nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+        )
+        self.out = nn.Linear(width, 1)
+        if init == "deepreach":
+            with torch.no_grad():
+                for k, layer in enumerate([*self.hidden, self.out]):
+                    n_in = layer.in_features
+                    bound = 1.0 / n_in if k == 0 else math.sqrt(6.0 / n_in) / self.omega_0
+                    layer.weight.uniform_(-bound, bound)
+                    # biases keep torch's U(+-1/sqrt(n_in)): a phase spread for the sines
+
+    def forward(self, z: Tensor) -> Tensor:
+        for layer in self.hidden:
+            z = torch.sin(self.omega_0 * layer(z))
+        return self.out(z).squeeze(-1)
+
+
+class ValueNetwork(nn.Module):
+    """``V(x, tau)`` for one reach-avoid problem (see the module docstring).
+
+    ``lo``/``hi`` are the bounds used to normalise the non-periodic coordinates (the
+    problem's grid bounds); they are buffers, so they travel with the state dict.
+    """
+
+    def __init__(
+        self,
+        problem: ReachAvoidProblem,
+        config: ModelConfig,
+        lo: Sequence[float],
+        hi: Sequence[float],
+    ) -> None:
+        super().__init__()
+        n = problem.dynamics.state_dim
+        if len(lo) != n or len(hi) != n:
+            raise ValueError(f"normalisation bounds need {n} entries, got {len(lo)} and {len(hi)}")
+        lo_t = torch.as_tensor([float(v) for v in lo], dtype=torch.float64)
+        hi_t = torch.as_tensor([float(v) for v in hi], dtype=torch.float64)
+        if not bool((hi_t > lo_t).all()):
+            raise ValueError(
+                f"normalisation bounds need lo < hi, got {lo_t.tolist()}, {hi_t.tolist()}"
+            )
+        self.problem = problem
+        self.config = config
+        self.state_dim = n
+        self.horizon = float(problem.horizon)
+        self.periodic = tuple(problem.dynamics.periodic_dims)
+        self.plain = tuple(i for i in range(n) if i not in self.periodic)
+        self.register_buffer("centre", (hi_t + lo_t) / 2)
+        self.register_buffer("half_width", (hi_t - lo_t) / 2)
+        if config.input == "features":
+            n_in = len(self.plain) + 2 * len(self.periodic) + 1
+        else:
+            n_in = n + 1
+        self.net = Siren(n_in, config.width, config.depth, config.omega_0, config.init)
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.net.out.weight.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.net.out.weight.device
+
+    def encode(self, x: Tensor, tau: Tensor) -> Tensor:
+        """Network input ``(..., n_in)`` in the model's dtype; time enters as ``2 tau/T - 1``."""
+        dt = self.dtype
+        x = x.to(dt)
+        centre, half = self.centre.to(dt), self.half_width.to(dt)
+        cols = []
+        if self.config.input == "features":
+            for i in self.plain:
+                cols.append((x[..., i] - centre[i]) / half[i])
+            for i in self.periodic:
+                cols += [torch.sin(x[..., i]), torch.cos(x[..., i])]
+        else:
+            for i in range(self.state_dim):
+                if i in self.periodic:
+                    # wrap (slope 1, so autograd sees d/dx = 1/(margin pi)) like DeepReach's
+                    # evaluation-time wrapping; the network never sees the other branches
+                    w = torch.remainder(x[..., i] + math.pi, 2 * math.pi) - math.pi
+                    cols.append(w / (self.config.angle_margin * math.pi))
+                else:
+                    cols.append((x[..., i] - centre[i]) / half[i])
+        cols.append(2 * tau.to(dt) / self.horizon - 1)
+        return torch.stack(cols, dim=-1)
+
+    def terminal(self, x: Tensor) -> Tensor:
+        """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only (in ``x``'s dtype)."""
+        return self.problem.terminal_value(x)
+
+    def forward(self, x: Tensor, tau: Tensor) -> Tensor:
+        out = self.config.output_scale * self.net(self.encode(x, tau)).to(x.dtype)
+        if self.config.boundary == "construction":
+            tau = tau.to(x.dtype)
+            v0 = self.terminal(x)
+            if self.config.terminal_decay is not None:
+                v0 = v0 * torch.exp(-tau / (self.config.terminal_decay * self.horizon))
+            return v0 + tau * out
+        return out

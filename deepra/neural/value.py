@@ -1,0 +1,302 @@
+"""``NeuralValue``: a trained value network behind the :class:`~deepra.value.ValueFunction` API.
+
+Also the network file format: one ``torch.save`` dict with the problem config (grid bounds
+included, since they fix the input normalisation), the model config, the weights and a
+SHA-256 of the weights; training checkpoints add a ``training`` entry (optimiser, RNG
+states, iteration). Writes are atomic (temporary file + ``os.replace``), so an interrupted
+save never leaves a half-written file under the final name.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+import deepra
+from deepra.grid.grid import Grid
+from deepra.neural.loss import derivatives
+from deepra.neural.model import ModelConfig, ValueNetwork
+from deepra.problem import ReachAvoidProblem, _plain, problem_from_config
+from deepra.value import ValueEvaluation, ValueFunction
+
+FORMAT = "deepra.neural_value"
+FORMAT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A network file is missing, corrupt, or was trained for another problem."""
+
+
+def problem_key(problem_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The parts of a problem config that define the math (not its label or grid)."""
+    return {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
+
+
+def config_differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted paths where two plain config trees differ, with both values."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            path = f"{prefix}.{k}" if prefix else str(k)
+            if k not in a or k not in b:
+                out.append(f"{path}: {a.get(k, '<missing>')!r} vs {b.get(k, '<missing>')!r}")
+            else:
+                out += config_differences(a[k], b[k], path)
+        return out
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple) and len(a) == len(b):
+        out = []
+        for i, (u, v) in enumerate(zip(a, b, strict=True)):
+            out += config_differences(u, v, f"{prefix}[{i}]")
+        return out
+    return [] if a == b else [f"{prefix or '<root>'}: {a!r} vs {b!r}"]
+
+
+def normalisation_bounds(problem_cfg: Mapping[str, Any]) -> tuple[list[float], list[float]]:
+    """The problem's grid ``lo``/``hi`` (numbers parsed), which the network input is scaled by."""
+    if "grid" not in problem_cfg:
+        raise ValueError(
+            "the problem config needs a 'grid' node (its lo/hi scale the network input)"
+        )
+    grid = Grid.from_config(problem_cfg["grid"])
+    return list(grid.lo), list(grid.hi)
+
+
+def build_network(
+    problem_cfg: Mapping[str, Any], model_cfg: ModelConfig | Mapping[str, Any]
+) -> ValueNetwork:
+    """A freshly initialised network for a problem config (with its ``grid`` node)."""
+    if not isinstance(model_cfg, ModelConfig):
+        model_cfg = ModelConfig.from_config(model_cfg)
+    problem = problem_from_config(problem_cfg)
+    lo, hi = normalisation_bounds(problem_cfg)
+    return ValueNetwork(problem, model_cfg, lo, hi)
+
+
+def _digest(state: Mapping[str, Tensor]) -> str:
+    h = hashlib.sha256()
+    for k in sorted(state):
+        arr = state[k].detach().cpu().contiguous()
+        h.update(k.encode())
+        h.update(str(arr.dtype).encode())
+        h.update(memoryview(arr.reshape(-1).view(torch.uint8).numpy()))
+    return h.hexdigest()
+
+
+def atomic_save(payload: Mapping[str, Any], path: str | os.PathLike) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then rename over it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(dict(payload), tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def save_network(
+    model: ValueNetwork,
+    problem_cfg: Mapping[str, Any],
+    path: str | os.PathLike,
+    metadata: Mapping[str, Any] | None = None,
+    training: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write a network file (a checkpoint when ``training`` is given)."""
+    state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    payload = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "deepra_version": deepra.__version__,
+        "problem": _plain(problem_cfg),
+        "model": model.config.to_config(),
+        "dtype": str(model.dtype).removeprefix("torch."),
+        "state_dict": state,
+        "sha256": _digest(state),
+        "metadata": _plain(dict(metadata or {})),
+    }
+    if training is not None:
+        payload["training"] = dict(training)
+    return atomic_save(payload, path)
+
+
+def read_network_file(path: str | os.PathLike) -> dict[str, Any]:
+    """The checked payload of a network file; a clear ``CheckpointError`` otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"no network file at {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
+        raise CheckpointError(
+            f"{path} is not a readable network file (truncated or corrupt?): {e}"
+        ) from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a deepra network file")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}"
+        )
+    try:
+        state = payload["state_dict"]
+        ok = _digest(state) == payload["sha256"]
+        _ = payload["problem"], payload["model"], payload["dtype"]
+    except (KeyError, TypeError, AttributeError, RuntimeError) as e:
+        raise CheckpointError(f"{path} has malformed contents: {e!r}") from None
+    if not ok:
+        raise CheckpointError(f"{path} is corrupt: its weights do not match the stored checksum")
+    return payload
+
+
+def network_from_payload(
+    payload: Mapping[str, Any], path: str | os.PathLike = "<memory>"
+) -> ValueNetwork:
+    try:
+        model = build_network(payload["problem"], payload["model"])
+        model = model.to(getattr(torch, payload["dtype"]))
+        model.load_state_dict(payload["state_dict"])
+    except (ValueError, TypeError, RuntimeError, AttributeError) as e:
+        raise CheckpointError(f"{path}: cannot rebuild the network: {e}") from None
+    return model
+
+
+def check_problem(
+    stored: Mapping[str, Any],
+    expected: ReachAvoidProblem | Mapping[str, Any],
+    where: str,
+) -> None:
+    """Raise a ``CheckpointError`` naming each difference between the two problems."""
+    want = expected.config if isinstance(expected, ReachAvoidProblem) else expected
+    if want is None:
+        raise ValueError("the expected problem carries no config to compare with")
+    diff = config_differences(problem_key(stored), problem_key(want))
+    if diff:
+        raise CheckpointError(
+            f"{where} was trained for a different problem (stored vs given): " + "; ".join(diff)
+        )
+
+
+class NeuralValue(ValueFunction):
+    """``V(x, t) - delta`` of a trained :class:`ValueNetwork`, batched.
+
+    ``t < -horizon`` gives the frozen ``V(x, -horizon)`` with ``dV/dt = 0`` (and ``t > 0`` the
+    terminal value, also with ``dV/dt = 0``). ``delta`` shifts the level set for certification:
+    ``V - delta >= 0`` is the set that is claimed safe. Evaluation runs in chunks of
+    ``batch_size`` states on the model's device; results come back in ``x``'s dtype and device.
+    """
+
+    def __init__(
+        self,
+        model: ValueNetwork,
+        delta: float = 0.0,
+        metadata: Mapping[str, Any] | None = None,
+        batch_size: int = 65536,
+    ) -> None:
+        self.model = model
+        self.problem = model.problem
+        self.state_dim = model.state_dim
+        self.horizon = model.horizon
+        self.delta = float(delta)
+        self.metadata = dict(metadata or {})
+        self.batch_size = int(batch_size)
+
+    def with_delta(self, delta: float) -> NeuralValue:
+        """The same network with another level offset."""
+        return NeuralValue(self.model, delta, self.metadata, self.batch_size)
+
+    # --- evaluation -----------------------------------------------------------------------
+    def _prepare(self, x: Tensor, t: Tensor | float) -> tuple[Tensor, Tensor, Tensor]:
+        x, t = self._check_inputs(x, t)
+        xf = x.reshape(-1, self.state_dim).to(self.model.device)
+        tf = t.reshape(-1).to(self.model.device)
+        # outside [-T, 0] the value is frozen in time, so no time derivative there
+        inside = (tf >= -self.horizon) & (tf <= 0)
+        return xf, tf.clamp(-self.horizon, 0.0), inside
+
+    def value(self, x: Tensor, t: Tensor | float) -> Tensor:
+        """``V - delta`` only: no autograd, so cheaper than :meth:`evaluate`."""
+        xf, tc, _ = self._prepare(x, t)
+        with torch.no_grad():
+            out = torch.cat(
+                [
+                    self.model(xf[s : s + self.batch_size], -tc[s : s + self.batch_size])
+                    for s in range(0, xf.shape[0], self.batch_size)
+                ]
+            )
+        x = torch.as_tensor(x)
+        return (out - self.delta).reshape(x.shape[:-1]).to(device=x.device, dtype=out.dtype)
+
+    def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
+        xf, tc, inside = self._prepare(x, t)
+        vals, dts, grads = [], [], []
+        for s in range(0, xf.shape[0], self.batch_size):
+            d = derivatives(
+                self.model, xf[s : s + self.batch_size], tc[s : s + self.batch_size], False
+            )
+            vals.append(d.value.detach())
+            dts.append(d.dvdt.detach())
+            grads.append(d.grad.detach())
+        x = torch.as_tensor(x)
+        batch, dev = x.shape[:-1], x.device
+        value = torch.cat(vals) - self.delta
+        dvdt = torch.where(inside, torch.cat(dts), torch.zeros_like(value))
+        grad = torch.cat(grads)
+        return ValueEvaluation(
+            value=value.reshape(batch).to(dev),
+            dvdt=dvdt.reshape(batch).to(dev),
+            grad=grad.reshape(*batch, self.state_dim).to(dev),
+        )
+
+    def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
+        """One state ``(n,)`` at one time: ``(V - delta, dV/dt, grad V)`` as Python/numpy."""
+        xt = torch.as_tensor(np.asarray(x, dtype=np.float64)).reshape(1, self.state_dim)
+        ev = self.evaluate(xt, float(t))
+        return float(ev.value[0]), float(ev.dvdt[0]), ev.grad[0].cpu().numpy()
+
+    # --- files ----------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike, problem_cfg: Mapping[str, Any]) -> Path:
+        """Write the network (``problem_cfg`` with its grid node, as it was trained)."""
+        meta = {**self.metadata, "delta": self.delta}
+        return save_network(self.model, problem_cfg, path, metadata=meta)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike,
+        problem: ReachAvoidProblem | Mapping[str, Any] | None = None,
+        device: str | torch.device = "cpu",
+        delta: float | None = None,
+    ) -> NeuralValue:
+        """Load a network file (final value or checkpoint).
+
+        With ``problem`` (a problem or its config), refuse a network trained for another
+        problem with a ``CheckpointError`` (a ``ValueError``) that names each difference.
+        ``delta`` defaults to the one stored with the network (0 for checkpoints).
+        """
+        payload = read_network_file(path)
+        if problem is not None:
+            check_problem(payload["problem"], problem, str(path))
+        model = network_from_payload(payload, path).to(device).eval()
+        model.requires_grad_(False)
+        meta = dict(payload.get("metadata") or {})
+        meta["path"] = str(path)
+        meta["problem_config"] = payload["problem"]
+        stored_delta = float(meta.pop("delta", 0.0))
+        return cls(model, stored_delta if delta is None else delta, meta)
+
+    def __repr__(self) -> str:
+        c = self.model.config
+        return (
+            f"NeuralValue(SIREN {c.depth}x{c.width}, omega_0 {c.omega_0:g}, input {c.input}, "
+            f"boundary {c.boundary}, horizon {self.horizon:g}, delta {self.delta:g})"
+        )
