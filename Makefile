@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: install test demo bench solve-grid lint format clean refine
+.PHONY: install test demo bench solve-grid lint format clean refine rollouts
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,9 +31,13 @@ solve-grid: $(STAMP)
 refine: $(STAMP)
 	$(BIN)/python experiments/refinement_study.py $(ARGS)
 
+rollouts: $(STAMP)
+	$(BIN)/python experiments/filter_rollouts.py $(ARGS)
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/grid_solver.py $(ARGS)
 	$(BIN)/python benchmarks/env_speed.py
+	$(BIN)/python benchmarks/filter_latency.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks

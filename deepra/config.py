@@ -20,8 +20,16 @@ def problem_config(name: str, conf_dir: str | os.PathLike | None = None) -> dict
     if not path.is_file():
         known = sorted(p.stem for p in path.parent.glob("*.yaml")) if path.parent.is_dir() else []
         raise FileNotFoundError(f"no problem config {name!r} at {path}; known: {known}")
+    return app_config("solve_grid", [f"problem={name}"], conf_dir)["problem"]
+
+
+def app_config(
+    config_name: str, overrides: list[str] = (), conf_dir: str | os.PathLike | None = None
+) -> dict[str, Any]:
+    """A whole app config (``conf/<config_name>.yaml`` with overrides), resolved to plain data."""
+    conf_dir = Path(conf_dir or CONF_DIR).resolve()
     if GlobalHydra.instance().is_initialized():  # e.g. called from inside a Hydra app
         GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
-        cfg = compose(config_name="solve_grid", overrides=[f"problem={name}"])
-    return OmegaConf.to_container(cfg.problem, resolve=True)
+        cfg = compose(config_name=config_name, overrides=list(overrides))
+    return OmegaConf.to_container(cfg, resolve=True)

@@ -77,3 +77,28 @@ class ValueFunction(abc.ABC):
         if not torch.isfinite(x).all() or not torch.isfinite(t).all():
             raise ValueError(f"{type(self).__name__} got non-finite states or times")
         return x, t
+
+
+class ShiftedValue(ValueFunction):
+    """``V(x, t) - delta``: a value function whose zero level is ``base``'s ``delta`` level.
+
+    Filtering on ``V - delta`` keeps the state in ``{V >= delta}``, a buffer of ``delta``
+    against the value function's own error (grid discretisation, a network's residual).
+    """
+
+    def __init__(self, base: ValueFunction, delta: float) -> None:
+        if not np.isfinite(delta):
+            raise ValueError(f"value shift delta must be finite, got {delta}")
+        self.base, self.delta = base, float(delta)
+        self.state_dim, self.horizon = base.state_dim, base.horizon
+
+    def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
+        ev = self.base.evaluate(x, t)
+        return ValueEvaluation(ev.value - self.delta, ev.dvdt, ev.grad)
+
+    def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
+        v, vt, g = self.base.evaluate_one(x, t)
+        return v - self.delta, vt, g
+
+    def __repr__(self) -> str:
+        return f"ShiftedValue({self.base!r}, delta={self.delta:g})"

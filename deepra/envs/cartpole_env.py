@@ -176,6 +176,18 @@ class CartpoleSwingupEnv(gym.Env):
         x, th, xd, thd = arr.tolist()
         return x, wrap_angle(th), xd, thd
 
+    @property
+    def state(self) -> np.ndarray:
+        """The physical state ``[x, theta, xdot, thetadot]`` (theta wrapped), for filters."""
+        if self._z is None:
+            raise RuntimeError("call reset() before reading the state")
+        return np.array(self._z)
+
+    @property
+    def time_to_go(self) -> float:
+        """Seconds left until the episode's deadline (``tau = -t``)."""
+        return (self.episode_steps - self._steps) * self.dt
+
     # --- gymnasium API ----------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -256,7 +268,7 @@ class CartpoleSwingupEnv(gym.Env):
             "g": g,
             "in_target": lv >= 0,
             "unsafe": g < 0,
-            "time_to_go": (self.episode_steps - self._steps) * self.dt,
+            "time_to_go": self.time_to_go,
             "steps": self._steps,
             "reward_first_10s": self._reward_10s,
             "forced_resets": self.forced_resets,

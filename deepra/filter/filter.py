@@ -97,6 +97,10 @@ class SafetyFilter:
         self.horizon = float(value_fn.horizon)
         cd, rd = dynamics.disturbance_box(dynamics.d_lo)
         self._cd, self._rd = cd.numpy().astype(np.float64), rd.numpy().astype(np.float64)
+        # The default D (the identity: additive on every state) needs no product per step.
+        self._additive_d = type(dynamics).D is ControlAffineDynamics.D and (
+            dynamics.disturbance_dim == dynamics.state_dim
+        )
         self.qp: CvxpyBoxQP | None = None
         if self.solver == "cvxpy":
             self.qp = CvxpyBoxQP(self.lo, self.hi, cvxpy_solver, cvxpy_options)
@@ -145,7 +149,7 @@ class SafetyFilter:
         a = p @ G  # kept when only V or V_t is not finite: the fallback still uses grad V
         if not (math.isfinite(v) and math.isfinite(vt)):
             return v, a, math.nan, p
-        s = p @ D
+        s = p if self._additive_d else p @ D
         worst_d = float(s @ self._cd - np.abs(s) @ self._rd)
         b = -float(self.alpha(v)) - vt - float(p @ f0) - worst_d
         return v, a, b, p
@@ -269,24 +273,32 @@ class SafetyFilter:
         u_opt = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))
         u_opt = torch.where(torch.isfinite(a), u_opt, (lo + hi) / 2)
         u = torch.where(fallback.unsqueeze(-1), u_opt, u)
+        au = (a * u).sum(-1)
         return BatchFilterResult(
             action=u,
             intervened=(u - u_nom).abs().amax(-1) > 1e-9,
             value=v,
-            margin=(a * u).sum(-1) - b,
+            margin=au - b,
             fallback=fallback,
+            rate=vt + (p * dyn.f0(x)).sum(-1) + au,
         )
 
 
 @dataclass(frozen=True)
 class BatchFilterResult:
-    """:class:`FilterResult` for a batch, as tensors: ``action (B, m)``, the rest ``(B,)``."""
+    """:class:`FilterResult` for a batch, as tensors: ``action (B, m)``, the rest ``(B,)``.
+
+    ``rate`` is the first-order prediction ``V_t + grad V . f(x, u, 0)`` of ``dV/dt`` at the
+    returned action without disturbance: comparing it with the realised change of ``V`` over a
+    control step measures how far the linearised constraint is from the truth.
+    """
 
     action: Tensor
     intervened: Tensor
     value: Tensor
     margin: Tensor
     fallback: Tensor
+    rate: Tensor
 
 
 def _project_batch(

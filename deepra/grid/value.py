@@ -193,8 +193,6 @@ class _OneState:
         for i in range(n):
             idx[:, i + 1, i] = 2 * n + bits[:, i].astype(np.int64)
         self.weight_idx = idx
-        self.q = np.empty(2 * n + 2)
-        self.q[2 * n :] = (-1.0, 1.0)
         self.params = [
             (
                 a.periodic,
@@ -211,14 +209,14 @@ class _OneState:
         ]
 
     def __call__(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
-        n = len(self.params)
-        q = self.q.copy()  # per call, so concurrent callers cannot mix weights
-        dpos = np.empty(n)
+        qs: list[float] = []  # built per call (no shared buffer), one array at the end
+        dpos: list[float] = []
         base = 0
         wrap = None
         outside = 0.0
-        for i, (periodic, lo, hi, na, h, beta, xi0, scale, centre) in enumerate(self.params):
-            xi = float(x[i])
+        for i, (xi, (periodic, lo, hi, na, h, beta, xi0, scale, centre)) in enumerate(
+            zip(x.tolist(), self.params, strict=True)
+        ):
             if periodic:
                 xi = (xi - lo) % (hi - lo) + lo
             else:
@@ -227,10 +225,10 @@ class _OneState:
             if beta:
                 c = xi0 + math.asinh((xi - centre) / scale) / beta
                 pos = c / h
-                dpos[i] = 1.0 / (h * scale * beta * math.cosh(beta * (c - xi0)))
+                dpos.append(1.0 / (h * scale * beta * math.cosh(beta * (c - xi0))))
             else:
                 pos = (xi - lo) / h
-                dpos[i] = 1.0 / h
+                dpos.append(1.0 / h)
             if periodic:
                 pos %= na
                 k0 = min(int(pos), na - 1)
@@ -239,8 +237,7 @@ class _OneState:
             else:
                 k0 = min(max(int(pos), 0), na - 2)
             f = min(max(pos - k0, 0.0), 1.0)
-            q[2 * i] = 1.0 - f
-            q[2 * i + 1] = f
+            qs += (1.0 - f, f)
             base += k0 * self.strides[i]
         idx = base + self.offsets
         if wrap:
@@ -259,14 +256,15 @@ class _OneState:
             if t < ts[0] or t > ts[-1]:
                 dt = math.inf
         k1 = min(k + 1, nt - 1)
-        corner_vals = self.flat[np.array(((k,), (k1,))), idx].T.astype(np.float64)  # (2^n, 2)
+        corners = self.flat[np.array(((k,), (k1,))), idx]  # (2, 2^n): both time slices
 
-        w = q[self.weight_idx].prod(axis=-1)  # (2^n, n + 1)
-        res = w.T @ corner_vals  # (n + 1, 2): value and d/dpos_i at both slices
-        lo_v, hi_v = res[0]
-        value = (1 - wt) * lo_v + wt * hi_v
-        dvdt = (hi_v - lo_v) / dt
-        grad = ((1 - wt) * res[1:, 0] + wt * res[1:, 1]) * dpos
+        qs += (-1.0, 1.0)
+        w = np.array(qs)[self.weight_idx].prod(axis=-1)  # (2^n, n + 1)
+        res = corners @ w  # (2, n + 1): value and d/dpos_i at both slices
+        r = np.array((1.0 - wt, wt)) @ res
+        value = float(r[0])
+        dvdt = (float(res[1, 0]) - float(res[0, 0])) / dt
+        grad = r[1:] * np.array(dpos)
         if outside > 0:
             value = min(value, -outside)
         return float(value), float(dvdt), grad

@@ -1,0 +1,147 @@
+"""Filter latency: one state per call (value lookup included), and batched throughput.
+
+In one run, on the same states of the cartpole grid value (``problem=cartpole_demo``, solved
+once and cached; ``--problem`` picks another):
+
+- the closed form (``SafetyFilter(solver="closed_form")``) per call; target <= 50 us;
+- the cvxpy QP built once with parameters (DPP), OSQP, per call;
+- the baseline of building a fresh cvxpy problem every call (what the authors' filter
+  library does), per call, with the same value lookup;
+- ``filter_batch`` over 4096 states: states per second.
+
+Each figure is the best of several rounds (the least disturbed by other load); ratios are
+against the closed form measured in the same run.
+
+    .venv/bin/python benchmarks/filter_latency.py [--problem cartpole_demo] [--calls 5000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import cvxpy as cp
+import numpy as np
+import torch
+
+from deepra.config import app_config
+from deepra.filter import SafetyFilter
+from deepra.grid import Grid, SolverSettings
+from deepra.grid.io import solve_cached
+from deepra.problem import problem_from_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def fresh_cvxpy_filter(filt: SafetyFilter, x: np.ndarray, tau: float, u_nom: np.ndarray):
+    """The baseline: the same constraint, a new cvxpy problem built and solved per call."""
+    v, a, b, _ = filt.constraint(x, tau)
+    u = cp.Variable(len(u_nom))
+    prob = cp.Problem(
+        cp.Minimize(cp.sum_squares(u - u_nom)), [u >= filt.lo, u <= filt.hi, a @ u >= b]
+    )
+    prob.solve(solver="OSQP")
+    return u.value
+
+
+def per_call(fn, states, taus, u_noms, calls: int, rounds: int) -> float:
+    """Best-of-rounds mean seconds per call over ``calls`` calls cycling through the states."""
+    n = len(states)
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for i in range(calls):
+            j = i % n
+            fn(states[j], taus[j], u_noms[j])
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problem", default="cartpole_demo")
+    ap.add_argument("--calls", type=int, default=5000)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--batch", type=int, default=4096)
+    args = ap.parse_args()
+    torch.set_num_threads(1)  # one control loop, one core: what a robot's filter gets
+
+    # The same config (and so the same cache entry) as `experiments/solve_grid.py problem=...`.
+    cfg = app_config("solve_grid", [f"problem={args.problem}", "progress=false"])
+    pcfg = cfg["problem"]
+    problem = problem_from_config(pcfg)
+    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
+    times = torch.linspace(-problem.horizon, 0, int(cfg["n_times"]), dtype=torch.float64).tolist()
+    value, path, _ = solve_cached(
+        pcfg, grid, times, SolverSettings(**cfg["solver"]), ROOT / cfg["cache_dir"], progress=False
+    )
+    print(f"value: {value!r}")
+
+    # States where the filter has work to do: near the zero level, with random nominal actions.
+    rng = np.random.default_rng(0)
+    lo = np.array([a.lo for a in grid.axes])
+    hi = np.array([a.hi for a in grid.axes])
+    x = rng.uniform(lo, hi, (200_000, 4))
+    taus = rng.uniform(0.1, value.horizon * 1.5, len(x))
+    v = value.value(torch.tensor(x), torch.tensor(-np.minimum(taus, value.horizon))).numpy()
+    near = np.flatnonzero(np.abs(v) < 0.2)[:1000]
+    states, taus = x[near], taus[near]
+    u_noms = rng.uniform(-1, 1, (len(states), 1))
+
+    closed = SafetyFilter(problem.dynamics, value, solver="closed_form")
+    dpp = SafetyFilter(problem.dynamics, value, solver="cvxpy", cvxpy_solver="OSQP")
+    changed = np.mean(
+        [closed(s, t, u).intervened for s, t, u in zip(states, taus, u_noms, strict=True)]
+    )
+    print(f"{len(states)} states near V = 0, filter intervenes on {100 * changed:.0f} %")
+
+    t_closed = per_call(closed, states, taus, u_noms, args.calls, args.rounds)
+    t_lookup = per_call(
+        lambda s, t, u: value.evaluate_one(s, -min(t, value.horizon)),
+        states,
+        taus,
+        u_noms,
+        args.calls,
+        args.rounds,
+    )
+    few = max(args.calls // 10, 200)
+    t_dpp = per_call(dpp, states, taus, u_noms, few, args.rounds)
+    t_fresh = per_call(
+        lambda s, t, u: fresh_cvxpy_filter(closed, s, t, u),
+        states,
+        taus,
+        u_noms,
+        max(few // 5, 50),
+        max(args.rounds // 2, 1),
+    )
+
+    xb = torch.tensor(rng.uniform(lo, hi, (args.batch, 4)))
+    tb = torch.tensor(rng.uniform(0, value.horizon * 1.5, args.batch))
+    ub = torch.tensor(rng.uniform(-1, 1, (args.batch, 1)))
+    closed.filter_batch(xb, tb, ub)  # warm-up
+    best = float("inf")
+    for _ in range(args.rounds):
+        t0 = time.perf_counter()
+        closed.filter_batch(xb, tb, ub)
+        best = min(best, time.perf_counter() - t0)
+
+    print()
+    print(f"{'path':52} {'per call':>12} {'vs closed form':>15}")
+    rows = [
+        ("closed form, value lookup included (target <= 50 us)", t_closed),
+        ("  of which the GridValue lookup", t_lookup),
+        ("cvxpy DPP problem built once, OSQP", t_dpp),
+        ("cvxpy problem rebuilt every call, OSQP (baseline)", t_fresh),
+    ]
+    for name, t in rows:
+        print(f"{name:52} {1e6 * t:9.1f} us {t / t_closed:14.1f}x")
+    print(
+        f"filter_batch over {args.batch} states: {1e3 * best:.1f} ms, "
+        f"{args.batch / best:,.0f} states/s (1 thread)"
+    )
+    print(f"rebuild-every-call baseline / closed form: {t_fresh / t_closed:.0f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,307 @@
+"""Count the filter's failures and deadline misses in MuJoCo rollouts (conf/filter_rollouts.yaml).
+
+    python experiments/filter_rollouts.py                                # the paper's 51^4 grid
+    python experiments/filter_rollouts.py problem=cartpole_resolved 'filter.alpha=[1,5,20]'
+    python experiments/filter_rollouts.py problem=cartpole_demo rollouts.n=200
+
+Writes into the Hydra run dir: ``rollouts.csv`` (one row per problem, alpha, margin, value
+shift, policy and filtered/unfiltered) and ``rollouts.md`` (the same as a table). With
+``results_dir`` set the rows are appended to ``<results_dir>/rollouts.csv`` as well, and
+``<results_dir>/rollouts.md`` is rewritten from everything there. Never prompts.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import os
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from deepra.filter import SafetyFilter
+from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
+from deepra.grid.grid import Grid
+from deepra.grid.io import solve_cached
+from deepra.grid.solver import SolverSettings
+from deepra.problem import problem_from_config
+from deepra.value import ShiftedValue
+
+TOP = {
+    "problem",
+    "solver",
+    "n_times",
+    "cache_dir",
+    "progress",
+    "figure",
+    "filter",
+    "rollouts",
+    "results_dir",
+}
+FILTER = {"alpha", "margin", "value_shift", "solver"}
+ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
+COLUMNS = [
+    "problem",
+    "grid",
+    "alpha",
+    "margin",
+    "value_shift",
+    "start_level",
+    "duration",
+    "policy",
+    "filtered",
+    "rollouts",
+    "failures",
+    "misses",
+    "steps",
+    "interventions",
+    "fallbacks",
+    "min_value",
+    "rate_error_p01",
+    "wall_s",
+]
+
+
+def _check(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
+    unknown = set(cfg) - known
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
+
+
+def _as_list(v: Any, name: str) -> list[float]:
+    vals = list(v) if isinstance(v, list | tuple) else [v]
+    try:
+        return [float(x) for x in vals]
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"filter.{name} must be a number or a list of numbers, got {v!r}"
+        ) from None
+
+
+def _base_dir() -> Path:
+    try:
+        return Path(hydra.utils.get_original_cwd())
+    except ValueError:
+        return Path.cwd()
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    """The rows as a Markdown table, one line per configuration and policy."""
+    head = [
+        "problem",
+        "alpha",
+        "margin",
+        "shift",
+        "policy",
+        "filter",
+        "rollouts",
+        "failures",
+        "misses",
+        "interventions",
+        "fallbacks",
+        "min V",
+        "rate err p1",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        steps = max(int(r["steps"]), 1)
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    str(r["problem"]),
+                    f"{float(r['alpha']):g}",
+                    f"{float(r['margin']):g}",
+                    f"{float(r['value_shift']):g}",
+                    str(r["policy"]),
+                    "on" if str(r["filtered"]) in ("True", "true", "1") else "off",
+                    str(r["rollouts"]),
+                    str(r["failures"]),
+                    str(r["misses"]),
+                    f"{100 * int(r['interventions']) / steps:.1f} %",
+                    f"{100 * int(r['fallbacks']) / steps:.2f} %",
+                    f"{float(r['min_value']):.3f}",
+                    f"{float(r.get('rate_error_p01', 'nan')):.2f}",
+                ]
+            )
+            + " |"
+        )
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_summary(rows: list[dict], path: Path) -> None:
+    """Per problem, alpha, margin and rollout count: totals over the policies (the README table)."""
+    groups: dict[tuple, list[int]] = {}
+    for r in rows:
+        on = str(r["filtered"]) in ("True", "true", "1")
+        key = (
+            str(r["problem"]),
+            f"{float(r['alpha']):g}" if on else "off",
+            f"{float(r['margin']):g}" if on else "-",
+            f"{float(r['value_shift']):g}",
+            int(r["rollouts"]),
+        )
+        g = groups.setdefault(key, [0, 0, 0, 0, 0, 0, 0])
+        g[0] += int(r["rollouts"])
+        g[1] += int(r["failures"])
+        g[2] += int(r["misses"])
+        g[3] += int(r["steps"])
+        g[4] += int(r["interventions"])
+        g[5] += int(r["fallbacks"])
+        g[6] += 1
+    head = [
+        "problem",
+        "alpha",
+        "margin",
+        "shift",
+        "policies x rollouts",
+        "failures",
+        "misses",
+        "steps changed",
+        "fallback steps",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (prob, alpha, margin, shift, n), g in sorted(groups.items()):
+        lines.append(
+            f"| {prob} | {alpha} | {margin} | {shift} | {g[6]} x {n} | {g[1]} / {g[0]} | "
+            f"{g[2]} / {g[0]} | {100 * g[4] / g[3]:.0f} % | {100 * g[5] / g[3]:.0f} % |"
+        )
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _write_csv(rows: list[dict], path: Path, append: bool = False) -> None:
+    new = not (append and path.is_file())
+    with path.open("a" if append else "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        if new:
+            w.writeheader()
+        w.writerows(rows)
+
+
+def run(
+    cfg: DictConfig | Mapping[str, Any],
+    output_dir: str | os.PathLike,
+    base_dir: str | os.PathLike | None = None,
+) -> list[dict]:
+    plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    plain.pop("hydra", None)
+    _check(plain, TOP, "the filter_rollouts config")
+    fcfg, rcfg = dict(plain["filter"]), dict(plain["rollouts"])
+    _check(fcfg, FILTER, "filter")
+    _check(rcfg, ROLLOUTS, "rollouts")
+    if fcfg["solver"] != "closed_form":
+        raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
+    unknown = set(rcfg["policies"]) - set(POLICIES)
+    if unknown:
+        raise ValueError(f"rollouts.policies: unknown {sorted(unknown)}; known: {list(POLICIES)}")
+    alphas = _as_list(fcfg["alpha"], "alpha")
+    margins = _as_list(fcfg["margin"], "margin")
+    shifts = _as_list(fcfg["value_shift"], "value_shift")
+    n = int(rcfg["n"])
+    if n < 1:
+        raise ValueError(f"rollouts.n must be >= 1, got {n}")
+
+    base_dir = Path(base_dir) if base_dir is not None else _base_dir()
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    cache_dir = Path(os.path.expanduser(plain["cache_dir"]))
+    cache_dir = cache_dir if cache_dir.is_absolute() else base_dir / cache_dir
+
+    pcfg = plain["problem"]
+    problem = problem_from_config(pcfg)
+    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
+    settings = SolverSettings(
+        **{
+            k: v
+            for k, v in plain["solver"].items()
+            if k in {f.name for f in fields(SolverSettings)}
+        }
+    )
+    times = torch.linspace(-problem.horizon, 0.0, int(plain["n_times"]), dtype=torch.float64)
+    value, path, _ = solve_cached(
+        pcfg, grid, times.tolist(), settings, cache_dir, progress=bool(plain["progress"])
+    )
+    duration = float(rcfg["duration"] or value.horizon)
+    name = pcfg.get("name", "problem")
+    print(f"[filter_rollouts] {name}: {value!r} from {path}")
+
+    rng = np.random.default_rng(int(rcfg["seed"]))
+    lo = np.array([a.lo for a in grid.axes])
+    hi = np.array([a.hi for a in grid.axes])
+    rows: list[dict] = []
+    for shift in shifts:
+        level = max(float(rcfg["start_level"]), 0.0)
+        starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
+        for alpha, margin in itertools.product(alphas, margins):
+            filt = SafetyFilter(
+                problem.dynamics,
+                ShiftedValue(value, shift) if shift else value,
+                alpha=alpha,
+                margin=margin,
+            )
+            for policy in rcfg["policies"]:
+                for filtered in (True, False) if rcfg["unfiltered"] else (True,):
+                    if not filtered and (alpha, margin) != (alphas[0], margins[0]):
+                        continue  # the unfiltered run does not depend on the filter settings
+                    t0 = time.perf_counter()
+                    stats = run_rollouts(
+                        problem,
+                        filt,
+                        starts,
+                        duration,
+                        policy,
+                        seed=int(rcfg["seed"]),
+                        filtered=filtered,
+                        env_config=rcfg["env"],
+                        progress=bool(plain["progress"]),
+                    )
+                    row = dict(
+                        problem=name,
+                        grid=grid.describe(),
+                        alpha=alpha,
+                        margin=margin,
+                        value_shift=shift,
+                        start_level=level,
+                        duration=duration,
+                        **{k: v for k, v in stats.row().items() if k in COLUMNS},
+                    )
+                    rows.append(row)
+                    print(
+                        f"[filter_rollouts] alpha {alpha:g} margin {margin:g} shift {shift:g} "
+                        f"{policy:>16} filter {'on ' if filtered else 'off'}: "
+                        f"{stats.failures}/{n} failed, {stats.misses}/{n} missed, "
+                        f"{100 * stats.interventions / stats.steps:.1f} % steps changed, "
+                        f"{stats.fallbacks} fallbacks ({time.perf_counter() - t0:.0f} s)"
+                    )
+                    sys.stdout.flush()
+    _write_csv(rows, output_dir / "rollouts.csv")
+    write_table(rows, output_dir / "rollouts.md")
+    if plain.get("results_dir"):
+        res = Path(plain["results_dir"])
+        res = res if res.is_absolute() else base_dir / res
+        res.mkdir(parents=True, exist_ok=True)
+        _write_csv(rows, res / "rollouts.csv", append=True)
+        with (res / "rollouts.csv").open() as fh:
+            every = list(csv.DictReader(fh))
+        write_table(every, res / "rollouts.md")
+        write_summary(every, res / "summary.md")
+    return rows
+
+
+@hydra.main(config_path="../conf", config_name="filter_rollouts", version_base=None)
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    run(cfg, HydraConfig.get().runtime.output_dir, _base_dir())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""The guarantee in MuJoCo, reduced for CI: the demo grid value, 3.2 s to the deadline.
+
+The full study (the paper's 51^4 grid, 1,000 rollouts per policy, the alpha and margin
+table) is ``experiments/filter_rollouts.py``; its results are committed under
+``experiments/results/filter_rollouts/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from deepra.config import app_config
+from deepra.filter import SafetyFilter
+from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
+from deepra.grid import Grid, SolverSettings
+from deepra.grid.io import solve_cached
+from deepra.problem import problem_from_config
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULTS = app_config("filter_rollouts")["filter"]
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    # Batches of 100 states: threads only add sync cost, and under load they spin.
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+@pytest.fixture(scope="module")
+def demo():
+    cfg = app_config("solve_grid", ["problem=cartpole_demo"])
+    pcfg = cfg["problem"]
+    problem = problem_from_config(pcfg)
+    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
+    times = torch.linspace(-problem.horizon, 0, cfg["n_times"], dtype=torch.float64).tolist()
+    value, _, _ = solve_cached(
+        pcfg, grid, times, SolverSettings(**cfg["solver"]), ROOT / cfg["cache_dir"], progress=False
+    )
+    lo = np.array([a.lo for a in grid.axes])
+    hi = np.array([a.hi for a in grid.axes])
+    starts = sample_safe_states(value, lo, hi, 100, value.horizon, np.random.default_rng(0))
+    return problem, value, starts
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_default_filter_has_no_failures_where_the_unfiltered_policy_fails(demo, policy):
+    problem, value, starts = demo
+    filt = SafetyFilter(
+        problem.dynamics, value, alpha=DEFAULTS["alpha"][0], margin=DEFAULTS["margin"][0]
+    )
+    on = run_rollouts(problem, filt, starts, value.horizon, policy, progress=False)
+    off = run_rollouts(problem, filt, starts, value.horizon, policy, filtered=False, progress=False)
+    assert off.failures >= 50, off  # the adversary really does drive into the failure set
+    assert on.failures == 0, on
+    assert on.interventions > 0 and off.interventions == 0
+    assert on.steps == off.steps == len(starts) * round(value.horizon / 0.01)
