@@ -1,14 +1,16 @@
-# A small recipe that trains in about a minute on one CPU core for a 2-D problem (tuned on
-# the double integrator, conf/problem/double_integrator.yaml), and is a smoke-test size for
-# the cartpole. Everything not set here comes from gpu.yaml.
+# A small recipe that trains in about half a minute on one CPU core for a 2-D problem (tuned
+# on the double integrator, conf/problem/double_integrator.yaml), and is a smoke-test size
+# for the cartpole. Everything not set here comes from gpu.yaml.
 #
-# Measured on the double integrator (1 thread, 8000 iterations of 1000 points, IoU of V >= 0
-# against a 201^2 grid, mean of t = -0.5, -1, -1.5, -2; seeds 0/1/2 where three are given):
-#   boundary: loss                              0.969 / 0.962 / 0.964
-#   boundary: construction, terminal_decay 0.05 0.955 / 0.939
-#   boundary: construction, terminal_decay null 0.827
-# The box target's L-infinity distance has ridges that an exact-construction V keeps in
-# place for every tau (see deepra/neural/model.py), hence the boundary loss here.
+# Measured on the double integrator (1 thread, 6000 iterations of 1000 points, ~27 s; IoU of
+# V >= 0 against a 201^2 grid, mean over t = -0.5, -1, -1.5, -2):
+#   boundary: loss                                0.978  (8000 iterations, seeds 0/1/2: 0.985 / 0.975 / 0.980)
+#   boundary: construction, terminal_decay 0.05   0.911
+#   boundary: construction, terminal_decay null   0.813  (DeepReach's exact form)
+# The box target's L-infinity distance has ridges that an exact-construction V keeps in place
+# for every tau (see deepra/neural/model.py), hence the boundary loss here. Widening the time
+# range over the first third and then training on the full horizon beat widening over the
+# whole run (0.956 at 8000 iterations).
 defaults:
   - gpu
   - _self_
@@ -25,13 +27,14 @@ sampling:
   terminal_share: 0.1
 curriculum:
   pretrain_iterations: 500
+  widen_iterations: 2000
 optim:
   lr: 2.0e-3
   lr_final: 1.0e-5
   schedule: cosine
 train:
-  iterations: 8000
+  iterations: 6000
   checkpoint_every: 1000
   log_every: 50
   eval_every: 1000
-  image_every: 4000
+  image_every: 3000

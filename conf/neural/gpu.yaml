@@ -23,7 +23,7 @@ sampling:
   terminal_share: 0.02      # always some points at tau = 0
   near_boundary_share: 0.0  # share drawn near the target / failure boundaries
   near_boundary_band: 0.1
-  near_boundary_pool: 4
+  near_boundary_pool: 4     # uniform candidates per near sample: >= 1 / (share of states in the band)
 curriculum:
   pretrain_iterations: 2000 # tau_max = 0 for these
   widen_iterations: null    # tau_max grows to the horizon over the rest of training

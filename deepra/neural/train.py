@@ -322,8 +322,6 @@ class Trainer:
         self.output_dir = Path(output_dir)
         self.evaluator = evaluator
         run = cfg.train
-        if run.threads is not None:
-            torch.set_num_threads(run.threads)
         self.device = run.torch_device()
         torch.manual_seed(run.seed)  # the initial weights
         model = build_network(self.problem_cfg, cfg.model)
@@ -447,6 +445,9 @@ class Trainer:
         from tqdm.auto import tqdm
 
         run = self.cfg.train
+        threads = torch.get_num_threads()
+        if run.threads is not None:  # for this run only; restored below
+            torch.set_num_threads(run.threads)
         writer = self._writer()
         flag: dict[str, Any] = {}
         start_it, start_wall = self.iteration, time.perf_counter()
@@ -497,6 +498,8 @@ class Trainer:
             bar.close()
             if writer is not None:
                 writer.close()
+            used_threads = torch.get_num_threads()
+            torch.set_num_threads(threads)
         wall = time.perf_counter() - start_wall
         done = self.iteration - start_it
         its = done / self.elapsed if self.elapsed > 0 and done else 0.0
@@ -510,7 +513,7 @@ class Trainer:
             "iterations_per_second": its,
             "points_per_second": its * self.cfg.sampling.batch_size,
             "device": str(self.device),
-            "threads": torch.get_num_threads(),
+            "threads": used_threads,
             "last": self.last,
             "metrics": metrics,
             "checkpoint": str(self.checkpoint_path.resolve()),

@@ -258,10 +258,88 @@ class NeuralValue(ValueFunction):
         )
 
     def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
-        """One state ``(n,)`` at one time: ``(V - delta, dV/dt, grad V)`` as Python/numpy."""
-        xt = torch.as_tensor(np.asarray(x, dtype=np.float64)).reshape(1, self.state_dim)
-        ev = self.evaluate(xt, float(t))
-        return float(ev.value[0]), float(ev.dvdt[0]), ev.grad[0].cpu().numpy()
+        """One state ``(n,)`` at one time: ``(V - delta, dV/dt, grad V)``, float64.
+
+        The filter calls this every control step, so the network part runs in numpy with
+        forward-mode derivatives (no autograd graph, no torch dispatch per layer); only the
+        terminal term of a ``boundary: construction`` network goes through torch autograd.
+        """
+        x = np.asarray(x, dtype=np.float64).reshape(self.state_dim)
+        t = float(t)
+        if not (np.isfinite(x).all() and np.isfinite(t)):
+            raise ValueError(f"{type(self).__name__} got non-finite states or times")
+        inside = -self.horizon <= t <= 0.0
+        tau = min(max(-t, 0.0), self.horizon)
+        nn_v, nn_d = self._numpy_network(x, tau)  # NN and d NN / d(x, tau)
+        cfg = self.model.config
+        if cfg.boundary == "loss":
+            v, grad, dv_dtau = nn_v, nn_d[:-1], nn_d[-1]
+        else:
+            xt = torch.as_tensor(x).reshape(1, -1).requires_grad_(True)
+            with torch.enable_grad():
+                v0_t = self.model.terminal(xt)
+                (g0,) = torch.autograd.grad(v0_t.sum(), xt)
+            v0, g0 = float(v0_t.detach()), g0[0].numpy()
+            w, dw = 1.0, 0.0
+            if cfg.terminal_decay is not None:
+                k = cfg.terminal_decay * self.horizon
+                w = float(np.exp(-tau / k))
+                dw = -w / k
+            v = w * v0 + tau * nn_v
+            grad = w * g0 + tau * nn_d[:-1]
+            dv_dtau = dw * v0 + nn_v + tau * nn_d[-1]
+        dvdt = -dv_dtau if inside else 0.0
+        return float(v) - self.delta, float(dvdt), np.asarray(grad, dtype=np.float64)
+
+    def _numpy_network(self, x: np.ndarray, tau: float) -> tuple[float, np.ndarray]:
+        """``s NN(x, tau)`` and its derivatives in ``(x_1 .. x_n, tau)``, in float64 numpy."""
+        m = self.model
+        version = sum(p._version for p in m.parameters())  # weights changed since cached?
+        if (
+            getattr(self, "_np_version", None) != version
+            or getattr(self, "_np_owner", None) is not m
+        ):
+            layers = [*m.net.hidden, m.net.out]
+            self._np_layers = [
+                (la.weight.detach().double().cpu().numpy(), la.bias.detach().double().cpu().numpy())
+                for la in layers
+            ]
+            self._np_centre = m.centre.detach().double().cpu().numpy()
+            self._np_half = m.half_width.detach().double().cpu().numpy()
+            self._np_version, self._np_owner = version, m
+        n, cfg = self.state_dim, m.config
+        cols, jac = [], []
+
+        def feature(value: float, i: int, slope: float) -> None:
+            cols.append(value)
+            row = np.zeros(n + 1)
+            row[i] = slope
+            jac.append(row)
+
+        if cfg.input == "features":
+            for i in m.plain:
+                feature((x[i] - self._np_centre[i]) / self._np_half[i], i, 1 / self._np_half[i])
+            for i in m.periodic:
+                feature(np.sin(x[i]), i, np.cos(x[i]))
+                feature(np.cos(x[i]), i, -np.sin(x[i]))
+        else:
+            for i in range(n):
+                if i in m.periodic:
+                    scale = cfg.angle_margin * np.pi
+                    wrapped = np.remainder(x[i] + np.pi, 2 * np.pi) - np.pi
+                    feature(wrapped / scale, i, 1 / scale)
+                else:
+                    feature((x[i] - self._np_centre[i]) / self._np_half[i], i, 1 / self._np_half[i])
+        feature(2 * tau / self.horizon - 1, n, 2 / self.horizon)
+        z, J = np.array(cols), np.array(jac)
+        omega = m.net.omega_0
+        for W, b in self._np_layers[:-1]:
+            pre = omega * (W @ z + b)
+            J = (omega * np.cos(pre))[:, None] * (W @ J)
+            z = np.sin(pre)
+        W, b = self._np_layers[-1]
+        s = cfg.output_scale
+        return float(s * (W @ z + b)[0]), s * (W @ J)[0]
 
     # --- files ----------------------------------------------------------------------------
     def save(self, path: str | os.PathLike, problem_cfg: Mapping[str, Any]) -> Path:

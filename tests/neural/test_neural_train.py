@@ -1,0 +1,169 @@
+"""Training: curriculum, schedule, sampling, config errors, checkpoints and exact resume."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+
+import pytest
+import torch
+from neural_helpers import neural_config, train_config
+
+from deepra.neural.train import (
+    CHECKPOINT,
+    NeuralConfig,
+    Sampler,
+    Trainer,
+    learning_rate,
+    time_range,
+)
+from deepra.neural.value import CheckpointError, NeuralValue
+
+
+def test_curriculum_widens_linearly_after_pretraining():
+    cfg = neural_config(
+        overrides=[
+            "neural.train.iterations=110",
+            "neural.curriculum.pretrain_iterations=10",
+            "neural.curriculum.widen_iterations=null",  # the rest of the run
+        ]
+    )
+    assert [time_range(cfg, 2.0, k) for k in (0, 9)] == [0.0, 0.0]
+    assert time_range(cfg, 2.0, 10) == pytest.approx(2.0 / 100)
+    assert time_range(cfg, 2.0, 59) == pytest.approx(1.0)
+    assert time_range(cfg, 2.0, 109) == pytest.approx(2.0)
+    fixed = neural_config(overrides=["neural.curriculum.widen_iterations=0"])
+    assert time_range(fixed, 2.0, 5) == 2.0 and time_range(fixed, 2.0, 4) == 0.0
+    short = neural_config(overrides=["neural.curriculum.widen_iterations=10"])
+    assert time_range(short, 2.0, 9) == pytest.approx(1.0) and time_range(short, 2.0, 29) == 2.0
+
+
+def test_learning_rate_schedules():
+    cos = neural_config(overrides=["neural.train.iterations=100"])
+    assert learning_rate(cos, 0) == pytest.approx(cos.optim.lr)
+    mid = (cos.optim.lr + cos.optim.lr_final) / 2
+    assert learning_rate(cos, 50) == pytest.approx(mid)
+    assert learning_rate(cos, 100) == pytest.approx(cos.optim.lr_final)
+    const = neural_config(overrides=["neural.optim.schedule=constant"])
+    assert learning_rate(const, 17) == const.optim.lr
+
+
+def test_sampler_bounds_terminal_share_and_near_boundary():
+    cfg = neural_config(
+        "cartpole",
+        [
+            "neural.sampling.batch_size=4000",
+            "neural.sampling.terminal_share=0.25",
+            "neural.sampling.near_boundary_share=0.5",
+            "neural.sampling.near_boundary_band=0.05",
+            "neural.sampling.near_boundary_pool=32",
+        ],
+    )
+    tr = Trainer(train_config("cartpole")["problem"], cfg, "unused")
+    s = tr.sampler
+    x, tau = s.sample(3.0)
+    assert x.shape == (4000, 4) and tau.shape == (4000,)
+    assert x.dtype == torch.float32
+    lo = torch.tensor([-1.9, -math.pi, -10, -10])
+    assert (x >= lo - 1e-6).all() and (x <= -lo + 1e-6).all()
+    assert int((tau == 0).sum()) >= 1000 and float(tau.max()) <= 3.0
+    near = x[2000:]
+    prob = tr.problem
+    close = (prob.safety_function(near).abs() < 0.05) | (prob.target_function(near).abs() < 0.05)
+    # the pool is 4 candidates per sample; failures near |x| = 1.5, theta = pi/8..pi/4 are common
+    assert float(close.double().mean()) > 0.9
+    uniform_share = (prob.safety_function(x[:2000]).abs() < 0.05).double().mean()
+    assert float(uniform_share) < 0.3
+    assert isinstance(s, Sampler)
+
+
+def test_neural_config_errors_name_the_keys():
+    plain = train_config()["neural"]
+    NeuralConfig.from_config(plain)
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['optimiser'\] in neural;"):
+        NeuralConfig.from_config({**plain, "optimiser": {}})
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['momentum'\] in neural.optim"):
+        NeuralConfig.from_config({**plain, "optim": {**plain["optim"], "momentum": 0.9}})
+    with pytest.raises(ValueError, match=r"neural.sampling is missing key\(s\) \['batch_size'\]"):
+        s = dict(plain["sampling"])
+        del s["batch_size"]
+        NeuralConfig.from_config({**plain, "sampling": s})
+    with pytest.raises(ValueError, match="terminal_share > 0"):
+        NeuralConfig.from_config(
+            {**plain, "sampling": {**plain["sampling"], "terminal_share": 0.0}}
+        )
+    with pytest.raises(ValueError, match="unknown lr schedule 'step'"):
+        NeuralConfig.from_config({**plain, "optim": {**plain["optim"], "schedule": "step"}})
+
+
+def _interrupt_at(k):
+    def callback(trainer):
+        if trainer.iteration == k:
+            os.kill(os.getpid(), signal.SIGINT)  # the real signal path: handler, save, return
+
+    return callback
+
+
+@pytest.mark.parametrize("boundary", ["construction", "loss"])
+def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, boundary):
+    overrides = [
+        f"neural.model.boundary={boundary}",
+        "neural.loss.adaptive_every=3",
+        "neural.sampling.near_boundary_share=0.3",
+        "neural.train.checkpoint_every=4",
+    ]
+    pcfg = train_config(overrides=overrides)["problem"]
+    cfg = neural_config(overrides=overrides)
+
+    full = Trainer(pcfg, cfg, tmp_path / "full")
+    res_full = full.fit()
+    assert not res_full["interrupted"] and res_full["iterations"] == 30
+
+    part = Trainer(pcfg, cfg, tmp_path / "part")
+    res_part = part.fit(callback=_interrupt_at(13))
+    assert res_part["interrupted"] and res_part["signal"] == "SIGINT"
+    assert res_part["iterations"] == 13 and res_part["value"] is None
+    assert not (tmp_path / "part" / "value.pt").exists()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+
+    again = Trainer(pcfg, cfg, tmp_path / "part")
+    again.resume()
+    assert again.iteration == 13
+    res_again = again.fit()
+    assert res_again["iterations"] == 30 and res_again["iterations_this_session"] == 17
+    for (k, a), b in zip(
+        full.model.state_dict().items(), again.model.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b), k
+    assert res_again["last"] == res_full["last"]
+    assert torch.equal(full.generator.get_state(), again.generator.get_state())
+    if boundary == "loss":
+        assert full.adaptive.weight == again.adaptive.weight != cfg.loss.boundary_weight
+    # the final file is a plain network; the checkpoint also loads as a value
+    a = NeuralValue.load(tmp_path / "full" / "value.pt", problem=pcfg)
+    b = NeuralValue.load(tmp_path / "part" / CHECKPOINT)
+    x = torch.rand(10, 2, dtype=torch.float64)
+    assert torch.equal(a.value(x, -1.0), b.value(x, -1.0))
+
+
+def test_resume_checks(tmp_path):
+    pcfg = train_config()["problem"]
+    cfg = neural_config(overrides=["neural.train.iterations=3"])
+    tr = Trainer(pcfg, cfg, tmp_path)
+    tr.fit()
+    # watching settings may change; the recipe may not
+    other = neural_config(overrides=["neural.train.iterations=3", "neural.train.log_every=7"])
+    Trainer(pcfg, other, tmp_path).resume()
+    changed = neural_config(overrides=["neural.train.iterations=3", "neural.optim.lr=0.5"])
+    with pytest.raises(ValueError, match=r"neural config differs.*optim.lr: 0.002 vs 0.5"):
+        Trainer(pcfg, changed, tmp_path).resume()
+    moved = {**pcfg, "horizon": 3.0}
+    with pytest.raises(CheckpointError, match=r"horizon: 2.0 vs 3.0"):
+        Trainer(moved, cfg, tmp_path).resume()
+    with pytest.raises(CheckpointError, match="a final network, not a training checkpoint"):
+        Trainer(pcfg, cfg, tmp_path).resume(tmp_path / "value.pt")
+    ck = tmp_path / CHECKPOINT
+    ck.write_bytes(ck.read_bytes()[:100])
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        Trainer(pcfg, cfg, tmp_path).resume()
