@@ -4,7 +4,8 @@
 #
 # Measured on the double integrator (1 thread, 6000 iterations of 1000 points, ~27 s; IoU of
 # V >= 0 against a 201^2 grid, mean over t = -0.5, -1, -1.5, -2):
-#   boundary: loss                                0.978  (8000 iterations, seeds 0/1/2: 0.985 / 0.975 / 0.980)
+#   this recipe                                   0.984
+#   ... without near-target samples               0.979 / 0.977 (seeds 0 / 1)
 #   boundary: construction, terminal_decay 0.05   0.911
 #   boundary: construction, terminal_decay null   0.813  (DeepReach's exact form)
 # The box target's L-infinity distance has ridges that an exact-construction V keeps in place
@@ -25,6 +26,7 @@ loss:
 sampling:
   batch_size: 1000
   terminal_share: 0.1
+  near_target_share: 0.1    # small targets are otherwise rarely sampled
 curriculum:
   pretrain_iterations: 500
   widen_iterations: 2000

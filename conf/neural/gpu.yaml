@@ -21,9 +21,11 @@ loss:
 sampling:
   batch_size: 65000
   terminal_share: 0.02      # always some points at tau = 0
-  near_boundary_share: 0.0  # share drawn near the target / failure boundaries
-  near_boundary_band: 0.1
-  near_boundary_pool: 4     # uniform candidates per near sample: >= 1 / (share of states in the band)
+  near_target_share: 0.0    # share drawn uniformly around the (box) target
+  near_target_margin: 1.0   # ... grown on each constrained side by this times its width
+  near_failure_share: 0.0   # share drawn near the failure boundary (|g| < band)
+  near_failure_band: 0.1
+  near_failure_pool: 4      # uniform candidates per near sample: >= 1 / (share of states in the band)
 curriculum:
   pretrain_iterations: 2000 # tau_max = 0 for these
   widen_iterations: null    # tau_max grows to the horizon over the rest of training

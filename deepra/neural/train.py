@@ -46,7 +46,8 @@ from deepra.neural.value import (
     read_network_file,
     save_network,
 )
-from deepra.problem import Mode, _plain
+from deepra.problem import _plain
+from deepra.sets import Box
 
 SCHEDULES = ("constant", "cosine")
 DTYPES = ("float32", "float64")
@@ -60,19 +61,25 @@ class SamplingConfig:
 
     batch_size: int  # states (and times) per iteration
     terminal_share: float  # share of the batch at tau = 0 exactly
-    near_boundary_share: float  # share drawn near the target / failure boundaries
-    near_boundary_band: float  # |l| or |g| below this counts as near
-    near_boundary_pool: int  # uniform candidates drawn per near-boundary sample
+    near_target_share: float  # share drawn uniformly around the (box) target
+    near_target_margin: float  # ... grown on each constrained side by this times its width
+    near_failure_share: float  # share drawn near the failure boundary
+    near_failure_band: float  # |g| below this counts as near
+    near_failure_pool: int  # uniform candidates drawn per near-failure sample
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ValueError(f"sampling batch_size must be >= 1, got {self.batch_size}")
-        for name in ("terminal_share", "near_boundary_share"):
+        for name in ("terminal_share", "near_target_share", "near_failure_share"):
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise ValueError(f"sampling {name} must be in [0, 1], got {v}")
-        if not self.near_boundary_band > 0 or self.near_boundary_pool < 1:
-            raise ValueError("sampling near_boundary_band must be > 0 and near_boundary_pool >= 1")
+        if self.near_target_share + self.near_failure_share > 1:
+            raise ValueError("sampling near_target_share + near_failure_share must be <= 1")
+        if not self.near_target_margin >= 0:
+            raise ValueError("sampling near_target_margin must be >= 0")
+        if not self.near_failure_band > 0 or self.near_failure_pool < 1:
+            raise ValueError("sampling near_failure_band must be > 0 and near_failure_pool >= 1")
 
 
 @dataclass(frozen=True)
@@ -230,7 +237,14 @@ def learning_rate(cfg: NeuralConfig, iteration: int) -> float:
 
 
 class Sampler:
-    """Fresh training states and times from one generator on the training device."""
+    """Fresh training states and times from one generator on the training device.
+
+    A batch is: uniform states in the grid bounds; ``near_target_share`` of it uniform in the
+    target box grown by ``near_target_margin`` times its width on each constrained side (a
+    small target, like the cartpole's 3e-6 of the state box, is otherwise never sampled, and
+    a free network then never sees ``V >= 0``); ``near_failure_share`` from a uniform pool,
+    those with ``|g| < near_failure_band`` first.
+    """
 
     def __init__(
         self,
@@ -244,39 +258,66 @@ class Sampler:
         dev, dt = model.device, model.dtype
         self.lo = torch.as_tensor(lo, dtype=dt, device=dev)
         self.span = torch.as_tensor(hi, dtype=dt, device=dev) - self.lo
-        problem = model.problem
-        self._near_fns = [problem.safety_function]
-        if problem.mode is not Mode.AVOID:
-            self._near_fns.append(problem.target_function)
+        self.problem = model.problem
+        if cfg.near_target_share > 0:
+            self.target_lo, self.target_span = self._target_box(lo, hi)
+
+    def _target_box(self, lo: list[float], hi: list[float]) -> tuple[Tensor, Tensor]:
+        target = self.problem.target
+        if target is None:
+            raise ValueError("sampling near_target_share > 0 needs a target (avoid has none)")
+        if not isinstance(target, Box):
+            raise ValueError(
+                f"sampling near_target_share > 0 needs a box target, got {type(target).__name__}"
+            )
+        periodic = set(self.problem.dynamics.periodic_dims)
+        m = self.cfg.near_target_margin
+        box_lo, box_hi = list(lo), list(hi)
+        for i, (a, b) in enumerate(zip(target.lo, target.hi, strict=True)):
+            if a is None:
+                continue
+            a, b = a - m * (b - a), b + m * (b - a)
+            if i in periodic:  # an arc: sampled as is, wrapped after
+                box_lo[i], box_hi[i] = a, min(b, a + 2 * math.pi)
+            else:
+                box_lo[i], box_hi[i] = max(a, lo[i]), min(b, hi[i])
+        t_lo = torch.as_tensor(box_lo, dtype=self.lo.dtype, device=self.lo.device)
+        return t_lo, torch.as_tensor(box_hi, dtype=self.lo.dtype, device=self.lo.device) - t_lo
+
+    def _rand(self, *shape: int) -> Tensor:
+        return torch.rand(*shape, generator=self.gen, device=self.lo.device, dtype=self.lo.dtype)
 
     def uniform(self, n: int) -> Tensor:
-        u = torch.rand(
-            n, self.lo.numel(), generator=self.gen, device=self.lo.device, dtype=self.lo.dtype
-        )
-        return self.lo + self.span * u
+        return self.lo + self.span * self._rand(n, self.lo.numel())
 
-    def near_boundary(self, n: int) -> Tensor:
+    def near_target(self, n: int) -> Tensor:
+        x = self.target_lo + self.target_span * self._rand(n, self.lo.numel())
+        return self.problem.dynamics.wrap(x)
+
+    def near_failure(self, n: int) -> Tensor:
         """``n`` states from a uniform pool, those within the band first (random order)."""
-        pool = self.uniform(n * self.cfg.near_boundary_pool)
-        near = torch.zeros(pool.shape[0], dtype=torch.bool, device=pool.device)
-        for fn in self._near_fns:
-            near |= fn(pool).abs() < self.cfg.near_boundary_band
-        keys = torch.rand(pool.shape[0], generator=self.gen, device=pool.device) + (~near).to(
-            pool.dtype
-        )
+        pool = self.uniform(n * self.cfg.near_failure_pool)
+        near = self.problem.safety_function(pool).abs() < self.cfg.near_failure_band
+        keys = self._rand(pool.shape[0]) + (~near).to(pool.dtype)
         return pool[torch.argsort(keys)[:n]]
 
     def sample(self, tau_max: float) -> tuple[Tensor, Tensor]:
         """States ``(N, n)`` and time-to-go ``(N,)``."""
         c = self.cfg
-        n_near = int(round(c.near_boundary_share * c.batch_size))
-        parts = [self.uniform(c.batch_size - n_near)]
-        if n_near:
-            parts.append(self.near_boundary(n_near))
+        n_target = int(round(c.near_target_share * c.batch_size))
+        n_fail = int(round(c.near_failure_share * c.batch_size))
+        parts = [self.uniform(c.batch_size - n_target - n_fail)]
+        if n_target:
+            parts.append(self.near_target(n_target))
+        if n_fail:
+            parts.append(self.near_failure(n_fail))
         x = torch.cat(parts)
+        tau = tau_max * self._rand(c.batch_size)
+        # the terminal share is spread over all parts: every k-th sample sits at tau = 0
         n_term = int(round(c.terminal_share * c.batch_size))
-        tau = tau_max * torch.rand(c.batch_size, generator=self.gen, device=x.device, dtype=x.dtype)
-        tau[:n_term] = 0.0  # the uniform and near-boundary parts are already in random order
+        if n_term:
+            idx = torch.linspace(0, c.batch_size - 1, n_term, device=x.device).round().long()
+            tau[idx] = 0.0
         return x, tau
 
 

@@ -13,7 +13,6 @@ from neural_helpers import neural_config, train_config
 from deepra.neural.train import (
     CHECKPOINT,
     NeuralConfig,
-    Sampler,
     Trainer,
     learning_rate,
     time_range,
@@ -49,33 +48,43 @@ def test_learning_rate_schedules():
     assert learning_rate(const, 17) == const.optim.lr
 
 
-def test_sampler_bounds_terminal_share_and_near_boundary():
+def test_sampler_bounds_terminal_share_and_near_sets():
     cfg = neural_config(
         "cartpole",
         [
             "neural.sampling.batch_size=4000",
             "neural.sampling.terminal_share=0.25",
-            "neural.sampling.near_boundary_share=0.5",
-            "neural.sampling.near_boundary_band=0.05",
-            "neural.sampling.near_boundary_pool=32",
+            "neural.sampling.near_target_share=0.25",
+            "neural.sampling.near_target_margin=1.0",
+            "neural.sampling.near_failure_share=0.25",
+            "neural.sampling.near_failure_band=0.05",
+            "neural.sampling.near_failure_pool=32",
         ],
     )
     tr = Trainer(train_config("cartpole")["problem"], cfg, "unused")
-    s = tr.sampler
-    x, tau = s.sample(3.0)
-    assert x.shape == (4000, 4) and tau.shape == (4000,)
-    assert x.dtype == torch.float32
+    x, tau = tr.sampler.sample(3.0)
+    assert x.shape == (4000, 4) and tau.shape == (4000,) and x.dtype == torch.float32
     lo = torch.tensor([-1.9, -math.pi, -10, -10])
-    assert (x >= lo - 1e-6).all() and (x <= -lo + 1e-6).all()
-    assert int((tau == 0).sum()) >= 1000 and float(tau.max()) <= 3.0
-    near = x[2000:]
+    assert (x >= lo - 1e-6).all() and (x < -lo + 1e-6).all()
+    assert int((tau == 0).sum()) == 1000 and float(tau.max()) <= 3.0
     prob = tr.problem
-    close = (prob.safety_function(near).abs() < 0.05) | (prob.target_function(near).abs() < 0.05)
-    # the pool is 4 candidates per sample; failures near |x| = 1.5, theta = pi/8..pi/4 are common
-    assert float(close.double().mean()) > 0.9
-    uniform_share = (prob.safety_function(x[:2000]).abs() < 0.05).double().mean()
-    assert float(uniform_share) < 0.3
-    assert isinstance(s, Sampler)
+    uniform, target, fail = x[:2000], x[2000:3000], x[3000:]
+    # the target box grown by its width on each side: 3^4 = 81 times its volume
+    in_target = prob.target_function(target) >= 0
+    assert 1 / 81 / 2 < float(in_target.double().mean()) < 2 / 81
+    assert float(target[:, 0].min()) >= -1.1 - 0.3 - 1e-6 and float(target[:, 0].max()) <= -0.5
+    assert (target[:, 1].abs() >= math.pi - 0.75 - 1e-5).all()  # the arc across +-pi, wrapped
+    assert int((prob.target_function(uniform) >= 0).sum()) == 0  # 3e-6 of the box
+    # about 7 % of uniform states lie within the failure band; 32 candidates per sample suffice
+    assert float((prob.safety_function(fail).abs() < 0.05).double().mean()) > 0.9
+    assert float((prob.safety_function(uniform).abs() < 0.05).double().mean()) < 0.3
+    # terminal samples are spread over all three parts
+    for part in (slice(0, 2000), slice(2000, 3000), slice(3000, 4000)):
+        assert int((tau[part] == 0).sum()) >= 200
+
+    avoid = train_config("cartpole", ["problem.mode=avoid", "problem.target=null"])["problem"]
+    with pytest.raises(ValueError, match="needs a target"):
+        Trainer(avoid, cfg, "unused")
 
 
 def test_neural_config_errors_name_the_keys():
@@ -110,7 +119,8 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, bound
     overrides = [
         f"neural.model.boundary={boundary}",
         "neural.loss.adaptive_every=3",
-        "neural.sampling.near_boundary_share=0.3",
+        "neural.sampling.near_failure_share=0.3",
+        "neural.sampling.near_target_share=0.2",
         "neural.train.checkpoint_every=4",
     ]
     pcfg = train_config(overrides=overrides)["problem"]
