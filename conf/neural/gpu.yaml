@@ -1,6 +1,9 @@
 # The DeepReach recipe (REFERENCE.md, "DeepReach") with this project's two changes: periodic
 # coordinates as sin/cos features and the terminal condition imposed by construction.
-# Sized for a GPU: 3 x 512 sine layers, 65,000 fresh points per iteration, 100k iterations.
+# Sized for a GPU: 3 x 512 sine layers, 65,000 fresh points per iteration, 100k iterations
+# (on one CPU thread an iteration takes ~6 s). On the double integrator the exact
+# construction lost to the boundary loss (see cpu.yaml); compare on the GPU with
+# neural.model.boundary=loss, or neural.model.terminal_decay=0.05.
 model:
   width: 512
   depth: 3                  # sine layers; a linear output layer follows

@@ -3,9 +3,9 @@
 Every setting comes from the ``neural`` config node (``conf/neural/*.yaml``); each part is a
 frozen dataclass that names unknown and missing keys. One iteration:
 
-1. draw ``batch_size`` fresh states uniformly in the problem's grid bounds (optionally a share
-   from a pool filtered to lie within ``near_boundary_band`` of the target or failure
-   boundary) and time-to-go ``tau`` uniform in ``[0, tau_max]``, a share exactly at ``tau = 0``;
+1. draw ``batch_size`` fresh states uniformly in the problem's grid bounds (optionally shares
+   around the target box and near the failure boundary, see :class:`Sampler`) and time-to-go
+   ``tau`` uniform in ``[0, tau_max]``, a share exactly at ``tau = 0``;
    ``tau_max`` is 0 during the pretraining iterations and then widens linearly to the horizon
    (DeepReach's curriculum);
 2. the VI residual of :mod:`deepra.neural.loss` (and, for ``boundary: loss``, the boundary
@@ -491,7 +491,7 @@ class Trainer:
             torch.set_num_threads(run.threads)
         writer = self._writer()
         flag: dict[str, Any] = {}
-        start_it, start_wall = self.iteration, time.perf_counter()
+        start_it, start_wall, start_elapsed = self.iteration, time.perf_counter(), self.elapsed
         bar = tqdm(
             total=run.iterations,
             initial=self.iteration,
@@ -543,7 +543,8 @@ class Trainer:
             torch.set_num_threads(threads)
         wall = time.perf_counter() - start_wall
         done = self.iteration - start_it
-        its = done / self.elapsed if self.elapsed > 0 and done else 0.0
+        session = self.elapsed - start_elapsed  # rates of this session's iterations only
+        its = done / session if session > 0 and done else 0.0
         return {
             "iterations": self.iteration,
             "iterations_this_session": done,
