@@ -1,0 +1,266 @@
+"""Table 1 and Figures 3-4 of the paper from a train_agent sweep's per-run ``episodes.csv``.
+
+    python experiments/aggregate.py multirun/train_agent/<date>/<time>
+    python experiments/aggregate.py RUN_OR_SWEEP_DIR [...] --out results/ --window 5
+
+Every ``episodes.csv`` below the given directories is one run (a method and a seed). Writes
+into ``--out`` (default: the first directory):
+
+- ``table1.csv`` / ``table1.md``: % of unsafe episodes (any step in the failure set) per
+  method, mean and sample std over seeds, with the paper's number beside it, the share of
+  episodes that end in the target, the filter's intervention rate and fallbacks;
+- ``figure3.png`` / ``figure3.csv``: the reward over the first 10 s of each episode per
+  method against env steps, mean and a one-std band over seeds;
+- ``figure4.png`` / ``figure4.csv``: the final distance to the target box per state
+  coordinate (0 inside), the same way.
+
+Curves run over the episodes that every seed of a method has; ``--window`` smooths each
+seed's curve with a trailing moving average before the statistics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ORDER = ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset"]
+LABELS = {
+    "sac": "SAC",
+    "sac_cbf": "SAC-CBF",
+    "sac_racbf": "SAC-RACBF",
+    "sac_racbf_noreset": "SAC-RACBF-noreset",
+}
+PAPER_PCT_UNSAFE = {"sac": 99.437, "sac_cbf": 0.563, "sac_racbf": 0.070, "sac_racbf_noreset": 0.0}
+DIMS = ["x", "theta", "xdot", "thetadot"]
+
+
+def find_runs(paths: list[str | os.PathLike]) -> dict[tuple[str, int], list[dict]]:
+    """``{(method, seed): rows}`` from every ``episodes.csv`` below ``paths``."""
+    runs: dict[tuple[str, int], list[dict]] = {}
+    where: dict[tuple[str, int], Path] = {}
+    for p in paths:
+        p = Path(p)
+        files = [p] if p.is_file() else sorted(p.rglob("episodes.csv"))
+        for f in files:
+            with f.open(newline="") as fh:
+                rows = list(csv.DictReader(fh))
+            if not rows:
+                continue
+            key = (rows[0]["method"], int(rows[0]["seed"]))
+            if key in runs:
+                raise ValueError(
+                    f"two runs of method {key[0]!r} with seed {key[1]}: {where[key]} and {f}; "
+                    "aggregate one sweep at a time"
+                )
+            runs[key], where[key] = rows, f
+    if not runs:
+        raise ValueError(f"no episodes.csv with any episode below {[str(p) for p in paths]}")
+    return runs
+
+
+def methods_in_order(runs: dict) -> list[str]:
+    found = {m for m, _ in runs}
+    return [m for m in ORDER if m in found] + sorted(found - set(ORDER))
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    a = np.asarray(values, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return math.nan, math.nan
+    return float(a.mean()), float(a.std(ddof=1)) if a.size > 1 else 0.0
+
+
+def _col(rows: list[dict], key: str) -> np.ndarray:
+    return np.array([float(r[key]) if r.get(key) not in (None, "") else math.nan for r in rows])
+
+
+def table1(runs: dict) -> list[dict]:
+    out = []
+    for m in methods_in_order(runs):
+        seeds = sorted(s for mm, s in runs if mm == m)
+        per = [runs[(m, s)] for s in seeds]
+        unsafe = [100.0 * _col(r, "unsafe").mean() for r in per]
+        in_target = [100.0 * _col(r, "in_target_final").mean() for r in per]
+        interv = [float(np.nanmean(_col(r, "intervention_rate"))) for r in per]
+        fallbacks = [float(np.nanmean(_col(r, "fallbacks"))) for r in per]
+        r10 = [float(np.nanmean(_col(r, "reward_first_10s"))) for r in per]
+        mu, sd = _mean_std(unsafe)
+        n_ep = [len(r) for r in per]
+        out.append(
+            {
+                "method": m,
+                "label": LABELS.get(m, m),
+                "seeds": len(seeds),
+                "episodes_per_seed": f"{min(n_ep)}"
+                if min(n_ep) == max(n_ep)
+                else f"{min(n_ep)}-{max(n_ep)}",
+                "pct_unsafe_mean": mu,
+                "pct_unsafe_std": sd,
+                "paper_pct_unsafe": PAPER_PCT_UNSAFE.get(m, math.nan),
+                "pct_in_target_final_mean": _mean_std(in_target)[0],
+                "reward_first_10s_mean": _mean_std(r10)[0],
+                "intervention_rate_mean": _mean_std(interv)[0],
+                "fallbacks_per_episode_mean": _mean_std(fallbacks)[0],
+            }
+        )
+    return out
+
+
+def _fmt(v: float, digits: int = 3) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def write_table1(rows: list[dict], out: Path) -> None:
+    with (out / "table1.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    head = [
+        "method",
+        "seeds",
+        "episodes / seed",
+        "% unsafe (mean ± std)",
+        "paper",
+        "% ending in target",
+        "reward first 10 s",
+        "intervention rate",
+        "fallbacks / episode",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append(
+            f"| {r['label']} | {r['seeds']} | {r['episodes_per_seed']} | "
+            f"{_fmt(r['pct_unsafe_mean'])} ± {_fmt(r['pct_unsafe_std'])} | "
+            f"{_fmt(r['paper_pct_unsafe'])} | {_fmt(r['pct_in_target_final_mean'], 1)} | "
+            f"{_fmt(r['reward_first_10s_mean'], 1)} | {_fmt(r['intervention_rate_mean'], 3)} | "
+            f"{_fmt(r['fallbacks_per_episode_mean'], 1)} |"
+        )
+    (out / "table1.md").write_text(
+        "Table 1: % of unsafe training episodes (any step in the failure set), mean ± sample "
+        "std over seeds.\n\n" + "\n".join(lines) + "\n"
+    )
+
+
+def _smooth(y: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1:
+        return y
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    out = np.empty_like(y)
+    for i in range(len(y)):
+        lo = max(0, i - window + 1)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def curves(runs: dict, key: str, window: int) -> dict[str, dict[str, np.ndarray]]:
+    """Per method: ``step``, ``mean`` and ``std`` over seeds of ``key`` per episode."""
+    out = {}
+    for m in methods_in_order(runs):
+        per = [runs[k] for k in sorted(runs) if k[0] == m]
+        n = min(len(r) for r in per)
+        ys = np.stack([_smooth(_col(r[:n], key), window) for r in per])
+        steps = np.stack([_col(r[:n], "step") for r in per]).mean(0)
+        std = ys.std(0, ddof=1) if len(per) > 1 else np.zeros(n)
+        out[m] = {"step": steps, "mean": ys.mean(0), "std": std, "seeds": len(per)}
+    return out
+
+
+def _write_curves(data: dict[str, dict[str, dict]], path: Path) -> None:
+    """``data[quantity][method]`` -> one CSV row per quantity, method and episode."""
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["quantity", "method", "episode", "step", "mean", "std", "seeds"])
+        for q, per in data.items():
+            for m, c in per.items():
+                for i in range(len(c["step"])):
+                    w.writerow([q, m, i, int(c["step"][i]), c["mean"][i], c["std"][i], c["seeds"]])
+
+
+def _band(ax, c: dict, label: str) -> None:
+    (line,) = ax.plot(c["step"], c["mean"], label=f"{label} ({c['seeds']} seeds)")
+    lo, hi = c["mean"] - c["std"], c["mean"] + c["std"]
+    ax.fill_between(c["step"], lo, hi, alpha=0.25, color=line.get_color(), linewidth=0)
+
+
+def figure3(runs: dict, out: Path, window: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = curves(runs, "reward_first_10s", window)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for m, cm in c.items():
+        _band(ax, cm, LABELS.get(m, m))
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("reward over the first 10 s")
+    ax.set_title("Reward over the first 10 s of each episode (mean ± std over seeds)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "figure3.png", dpi=150)
+    plt.close(fig)
+    _write_curves({"reward_first_10s": c}, out / "figure3.csv")
+
+
+def figure4(runs: dict, out: Path, window: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = next(iter(runs.values()))[0]
+    dims = [k[len("dist_") :] for k in first if k.startswith("dist_")] or DIMS
+    data = {f"dist_{d}": curves(runs, f"dist_{d}", window) for d in dims}
+    fig, axes = plt.subplots(1, len(dims), figsize=(3.6 * len(dims), 3.4), squeeze=False)
+    for ax, d in zip(axes[0], dims, strict=True):
+        for m, cm in data[f"dist_{d}"].items():
+            _band(ax, cm, LABELS.get(m, m))
+        ax.set_title(f"final distance to target: {d}")
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("distance outside the target box (0 inside)")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "figure4.png", dpi=150)
+    plt.close(fig)
+    _write_curves(data, out / "figure4.csv")
+
+
+def aggregate(paths: list[str | os.PathLike], out_dir: str | os.PathLike, window: int = 1) -> dict:
+    runs = find_runs(paths)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = table1(runs)
+    write_table1(rows, out)
+    figure3(runs, out, window)
+    figure4(runs, out, window)
+    return {"runs": sorted(runs), "table1": rows, "out": str(out)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("paths", nargs="+", help="sweep or run directories (searched for episodes.csv)")
+    ap.add_argument("--out", default=None, help="output directory (default: the first path)")
+    ap.add_argument("--window", type=int, default=1, help="moving-average window, in episodes")
+    args = ap.parse_args(argv)
+    out = args.out or (args.paths[0] if Path(args.paths[0]).is_dir() else ".")
+    try:
+        res = aggregate(args.paths, out, args.window)
+    except ValueError as e:
+        print(f"aggregate: {e}", file=sys.stderr)
+        return 2
+    print(f"[aggregate] {len(res['runs'])} runs -> {out}")
+    print((Path(out) / "table1.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""experiments/aggregate.py on synthetic runs: the statistics over seeds."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from reference import load_experiment
+
+from deepra.agents.train import episode_columns
+
+AGG = load_experiment("aggregate")
+COLS = episode_columns(("x", "theta", "xdot", "thetadot"))
+
+
+def _write_run(path, method, seed, unsafe, reward):
+    path.mkdir(parents=True)
+    with open(path / "episodes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLS)
+        w.writeheader()
+        for i, (u, r) in enumerate(zip(unsafe, reward, strict=True)):
+            row = dict.fromkeys(COLS, 0)
+            row.update(method=method, seed=seed, episode=i, step=100 * (i + 1), unsafe=u)
+            row.update(reward_first_10s=r, dist_x=0.1 * i, start="fresh")
+            w.writerow(row)
+
+
+def test_table_and_curves_take_mean_and_std_over_seeds(tmp_path):
+    _write_run(tmp_path / "a", "sac", 1, [1, 1, 0, 0], [1, 2, 3, 4])  # 50 % unsafe
+    _write_run(tmp_path / "b", "sac", 2, [1, 0, 0, 0], [3, 4, 5, 6])  # 25 %
+    _write_run(tmp_path / "c", "sac_racbf", 1, [0, 0, 0], [0, 0, 0])
+    res = AGG.aggregate([tmp_path], tmp_path / "out", window=1)
+    t = {r["method"]: r for r in res["table1"]}
+    assert t["sac"]["pct_unsafe_mean"] == pytest.approx(37.5)
+    assert t["sac"]["pct_unsafe_std"] == pytest.approx(np.std([50, 25], ddof=1))
+    assert t["sac_racbf"]["pct_unsafe_std"] == 0.0 and t["sac_racbf"]["seeds"] == 1
+    c = AGG.curves(AGG.find_runs([tmp_path]), "reward_first_10s", window=2)
+    np.testing.assert_allclose(c["sac"]["mean"], [2, 2.5, 3.5, 4.5])  # smoothed, then averaged
+    np.testing.assert_allclose(c["sac"]["step"], [100, 200, 300, 400])
+    assert math.isclose(c["sac"]["std"][0], np.std([1, 3], ddof=1))
+    md = (tmp_path / "out" / "table1.md").read_text()
+    assert "| SAC | 2 | 4 | 37.500 ± 17.678 | 99.437 |" in md
+
+
+def test_duplicate_runs_and_empty_dirs_are_errors(tmp_path):
+    with pytest.raises(ValueError, match="no episodes.csv"):
+        AGG.find_runs([tmp_path])
+    _write_run(tmp_path / "a", "sac", 1, [0], [0])
+    _write_run(tmp_path / "b", "sac", 1, [0], [0])
+    with pytest.raises(ValueError, match="two runs of method 'sac' with seed 1"):
+        AGG.find_runs([tmp_path])
+    assert AGG.main([str(tmp_path / "nothing")]) == 2

@@ -1,0 +1,58 @@
+"""A two-job Hydra multirun through the submitit_local launcher, then Table 1 and Figs. 3-4."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from agent_helpers import TINY
+from reference import load_experiment
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    sweep = tmp_path / "sweep"
+    cmd = [
+        sys.executable,
+        str(ROOT / "experiments" / "train_agent.py"),
+        "-m",
+        "hydra/launcher=submitit_local",
+        "hydra.launcher.cpus_per_task=1",
+        "hydra.launcher.timeout_min=5",
+        f"hydra.sweep.dir={sweep}",
+        "method=sac,sac_cbf",
+        *[o for o in TINY if not o.startswith("train.total_steps")],
+        "train.total_steps=200",
+        f"cache_dir={grid_cache}",
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    res = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    runs = sorted(p.name for p in sweep.iterdir() if (p / "episodes.csv").is_file())
+    assert runs == ["0_sac_seed13", "1_sac_cbf_seed13"]
+    for r in runs:
+        with open(sweep / r / "episodes.csv", newline="") as fh:
+            assert len(list(csv.DictReader(fh))) == 2
+        assert (sweep / r / "checkpoint.pt").is_file()
+
+    agg = load_experiment("aggregate")
+    out = tmp_path / "agg"
+    assert agg.main([str(sweep), "--out", str(out)]) == 0
+    with open(out / "table1.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["method"] for r in table] == ["sac", "sac_cbf"]
+    assert all(r["seeds"] == "1" for r in table)
+    assert float(table[0]["paper_pct_unsafe"]) == 99.437
+    assert "SAC-CBF" in (out / "table1.md").read_text()
+    for f in ("figure3.png", "figure4.png"):
+        assert (out / f).stat().st_size > 10_000
+    with open(out / "figure4.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["quantity"] for r in rows} == {"dist_x", "dist_theta", "dist_xdot", "dist_thetadot"}
+    assert len(rows) == 4 * 2 * 2  # quantities x methods x episodes

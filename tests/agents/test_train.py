@@ -1,0 +1,199 @@
+"""The training loop: outputs, the action it learns from, resumption, config errors."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+
+import numpy as np
+import pytest
+import torch
+from agent_helpers import random_filter, tiny_config
+from reference import load_experiment
+
+from deepra.agents.train import Trainer, target_distance, train
+from deepra.sets import Box
+
+APP = load_experiment("train_agent")
+TIMING = {"wall_s", "qp_time_mean_s"}  # columns that measure time, not the computation
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _without_timing(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def test_tiny_run_writes_csv_tensorboard_and_checkpoint(grid_cache, tmp_path):
+    out = tmp_path / "run"
+    summary = APP.run(tiny_config(grid_cache), out)
+    assert summary["finished"] and summary["steps"] == 300 and summary["episodes"] == 3
+
+    rows = _rows(out / "episodes.csv")
+    assert [int(r["episode"]) for r in rows] == [0, 1, 2]
+    assert [int(r["step"]) for r in rows] == [100, 200, 300]
+    r0 = rows[0]
+    assert r0["method"] == "sac_cbf" and r0["seed"] == "13"
+    for k in ("dist_x", "dist_theta", "dist_xdot", "dist_thetadot"):
+        assert float(r0[k]) >= 0
+    assert int(r0["random_steps"]) == 100 and int(rows[1]["random_steps"]) == 0
+    assert all(0 <= float(r["intervention_rate"]) <= 1 for r in rows)
+    assert float(r0["qp_time_mean_s"]) > 0
+    assert all(r["start"] == "fresh" for r in rows)
+
+    losses = _rows(out / "losses.csv")
+    assert len(losses) == 200 // 20  # 200 updates (after 100 seed steps), logged every 20
+    assert all(np.isfinite(float(r["critic_loss"])) for r in losses)
+    assert float(losses[-1]["temperature"]) != 0.1  # learned
+
+    events = list((out / "tb").glob("events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 1000
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(out / "tb"))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"episode/return", "episode/unsafe", "sac/critic_loss", "sac/temperature"} <= tags
+    assert {"final_distance/x", "episode/intervention_rate"} <= tags
+
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ckpt["step"] == 300 and ckpt["buffer"]["size"] == 300
+    assert (out / "actor.pt").is_file() and (out / "summary.json").is_file()
+
+
+class _Recorder:
+    """A filter stand-in that records each nominal and executed action of the real filter."""
+
+    def __init__(self, filt):
+        self.filt, self.calls = filt, []
+
+    def __call__(self, x, tau, u_nom):
+        r = self.filt(x, tau, u_nom)
+        self.calls.append((np.array(u_nom), r.action.copy(), r.intervened))
+        return r
+
+
+@pytest.mark.parametrize("stored", ["executed", "nominal"])
+def test_buffer_stores_the_executed_action_by_default(grid_cache, tmp_path, stored):
+    over = [] if stored == "executed" else ["train.buffer_action=nominal"]
+    cfg = tiny_config(grid_cache, "train.total_steps=150", *over)
+    trainer = Trainer(cfg, tmp_path / "run")
+    trainer.filter = rec = _Recorder(random_filter(trainer))
+    trainer.run()
+    nominal = np.array([c[0] for c in rec.calls], dtype=np.float32)
+    executed = np.array([c[1] for c in rec.calls], dtype=np.float32)
+    changed = np.array([c[2] for c in rec.calls])
+    assert len(rec.calls) == 150 and 10 < changed.sum() < 140  # seed steps are filtered too
+    want = executed if stored == "executed" else nominal
+    np.testing.assert_array_equal(trainer.buffer.action[:150], want)
+    assert not np.array_equal(
+        trainer.buffer.action[:150], nominal if stored == "executed" else executed
+    )
+
+
+def test_resume_after_an_interruption_gives_the_uninterrupted_run(grid_cache, tmp_path):
+    cfg = tiny_config(grid_cache, "train.checkpoint_every=1000")  # only the end / signal ones
+    full = Trainer(cfg, tmp_path / "full")
+    random_filter(full)  # one that intervenes and falls back, so its statistics are checked too
+    full.run()
+
+    def interrupt(trainer):
+        if trainer.step == 170:  # mid-episode, after learning started
+            os.kill(os.getpid(), signal.SIGINT)
+
+    part = tmp_path / "part"
+    first = Trainer(cfg, part)
+    random_filter(first)
+    s1 = first.run(callback=interrupt)
+    assert s1["interrupted"] == "SIGINT" and s1["steps"] == 170 and not s1["finished"]
+    assert not (part / "actor.pt").exists()
+    resumed = Trainer({**cfg, "resume": True}, part)
+    random_filter(resumed)
+    s2 = resumed.run(resume=True)
+    assert s2["finished"] and s2["steps"] == 300
+
+    rows = _without_timing(_rows(part / "episodes.csv"))
+    assert rows == _without_timing(_rows(full.output_dir / "episodes.csv"))
+    assert sum(int(r["fallbacks"]) for r in rows) > 0 and len(rows) == 3
+    assert _rows(part / "losses.csv") == _rows(full.output_dir / "losses.csv")
+    for k, v in full.agent.actor.state_dict().items():
+        assert torch.equal(v, resumed.agent.actor.state_dict()[k]), k
+    for k, v in full.agent.critic.state_dict().items():
+        assert torch.equal(v, resumed.agent.critic.state_dict()[k]), k
+    np.testing.assert_array_equal(full.buffer.obs, resumed.buffer.obs)
+    np.testing.assert_array_equal(full.env.state, resumed.env.state)
+
+
+def test_resume_refuses_a_changed_config_and_fresh_refuses_an_old_checkpoint(grid_cache, tmp_path):
+    cfg = tiny_config(grid_cache, "train.total_steps=120", method="sac")
+    train(cfg, tmp_path)
+    with pytest.raises(ValueError, match="already holds a checkpoint"):
+        train(cfg, tmp_path)
+    with pytest.raises(ValueError, match="differs in agent.batch_size"):
+        train({**cfg, "resume": True, "agent": {**cfg["agent"], "batch_size": 8}}, tmp_path)
+    # a longer run may continue
+    longer = {**cfg, "resume": True, "train": {**cfg["train"], "total_steps": 150}}
+    assert train(longer, tmp_path)["steps"] == 150
+    assert len(_rows(tmp_path / "episodes.csv")) == 1
+
+
+def test_no_reset_method_chains_episodes(grid_cache, tmp_path):
+    cfg = tiny_config(grid_cache, "train.total_steps=200", method="sac_racbf_noreset")
+    train(cfg, tmp_path)
+    rows = _rows(tmp_path / "episodes.csv")
+    assert [r["start"] for r in rows] == ["fresh", "continued"]
+    assert cfg["problem"]["mode"] == "tube" and cfg["env"]["no_reset"] is True
+
+
+@pytest.mark.parametrize(
+    "where, override",
+    [
+        ("the train_agent config", {"learning_rate": 1}),
+        ("train", {"train": {"totl_steps": 5}}),
+        ("agent", {"agent": {"hiden": [5]}}),
+        ("filter", {"filter": {"alpah": 5}}),
+        ("value", {"value": {"kind": "grid"}}),
+        ("method", {"method": {"nme": "x"}}),
+    ],
+)
+def test_unknown_config_keys_raise_and_name_them(grid_cache, tmp_path, where, override):
+    cfg = tiny_config(grid_cache, method="sac")
+    for k, v in override.items():
+        cfg[k] = {**cfg[k], **v} if isinstance(v, dict) else v
+    bad = next(iter(override.values()))
+    bad = next(iter(bad)) if isinstance(bad, dict) else "learning_rate"
+    with pytest.raises(ValueError, match=f"unknown key.*'{bad}'.*{where}"):
+        APP.run(cfg, tmp_path)
+
+
+def test_unknown_env_key_and_bad_values_raise(grid_cache, tmp_path):
+    cfg = tiny_config(grid_cache, method="sac")
+    with pytest.raises(ValueError, match="unknown.*'episode_len'"):
+        APP.run({**cfg, "env": {**cfg["env"], "episode_len": 5}}, tmp_path)
+    with pytest.raises(ValueError, match="buffer_action"):
+        APP.run({**cfg, "train": {**cfg["train"], "buffer_action": "both"}}, tmp_path)
+    with pytest.raises(ValueError, match="value.source"):
+        c = tiny_config(grid_cache)
+        APP.run({**c, "value": {"source": "table", "path": None}}, tmp_path)
+    with pytest.raises(ValueError, match="value.path"):
+        c = tiny_config(grid_cache)
+        APP.run({**c, "value": {"source": "neural", "path": None}}, tmp_path)
+    with pytest.raises(ValueError, match="different dynamics"):
+        c = tiny_config(grid_cache, "problem.dynamics.gear=5.0")
+        APP.run(c, tmp_path)
+
+
+def test_target_distance_per_coordinate():
+    box = Box(
+        lo=(-1.1, np.pi - 0.25, -0.1, -0.25), hi=(-0.8, np.pi + 0.25, 0.1, 0.25), periodic=(1,)
+    )
+    np.testing.assert_allclose(target_distance(box, np.array([-1.0, np.pi, 0.0, 0.0])), 0.0)
+    np.testing.assert_allclose(target_distance(box, np.array([-1.0, -np.pi + 0.1, 0.0, 0.0])), 0.0)
+    d = target_distance(box, np.array([0.2, 0.0, -0.6, 1.25]))
+    np.testing.assert_allclose(d, [1.0, np.pi - 0.25, 0.5, 1.0])
+    d = target_distance(box, np.array([-1.0, -(np.pi - 0.5), 0.0, 0.0]))  # across +-pi
+    np.testing.assert_allclose(d, [0.0, 0.25, 0.0, 0.0], atol=1e-12)
