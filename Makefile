@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: install test demo bench solve-grid lint format clean refine rollouts
+.PHONY: install test demo bench solve-grid lint format clean refine rollouts train-value
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -33,6 +33,9 @@ refine: $(STAMP)
 
 rollouts: $(STAMP)
 	$(BIN)/python experiments/filter_rollouts.py $(ARGS)
+
+train-value: $(STAMP)
+	$(BIN)/python experiments/train_value.py $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/grid_solver.py $(ARGS)
