@@ -28,8 +28,25 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-def deepra_rate(cfg: dict, warmup: int, steps: int) -> tuple[float, float]:
-    """(random-phase, learning-phase) env steps per second of deepra's training loop."""
+class TimedFilter:
+    """The filter, with the wall time of its calls in the learning phase added up."""
+
+    def __init__(self, filt, warmup: int) -> None:
+        self.filt, self.warmup, self.trainer = filt, warmup, None
+        self.seconds, self.calls = 0.0, 0
+
+    def __call__(self, x, tau, u_nom):
+        t0 = time.perf_counter()
+        r = self.filt(x, tau, u_nom)
+        if self.trainer.step >= self.warmup:
+            self.seconds += time.perf_counter() - t0
+            self.calls += 1
+        return r
+
+
+def deepra_rate(cfg: dict, warmup: int, steps: int) -> tuple[float, float, float | None]:
+    """(random-phase, learning-phase) env steps per second of deepra's training loop, and the
+    mean in-loop time of one filter call in the learning phase (None without a filter)."""
     from deepra.agents.train import Trainer
 
     marks: dict[int, float] = {}
@@ -40,10 +57,14 @@ def deepra_rate(cfg: dict, warmup: int, steps: int) -> tuple[float, float]:
 
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(cfg, out, base_dir=ROOT)
+        timed = None
+        if trainer.filter is not None:
+            trainer.filter = timed = TimedFilter(trainer.filter, warmup)
+            timed.trainer = trainer
         trainer.run(callback=clock)
-    return (warmup - 1) / (marks[warmup] - marks[1]), steps / (
-        marks[warmup + steps] - marks[warmup]
-    )
+    per_call = timed.seconds / timed.calls if timed is not None else None
+    rnd = (warmup - 1) / (marks[warmup] - marks[1])
+    return rnd, steps / (marks[warmup + steps] - marks[warmup]), per_call
 
 
 def sb3_rate(filt, warmup: int, steps: int, seed: int = 0) -> tuple[float, float]:
@@ -78,7 +99,7 @@ def sb3_rate(filt, warmup: int, steps: int, seed: int = 0) -> tuple[float, float
     t1 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     t2 = time.perf_counter()
-    return warmup / (t1 - t0), steps / (t2 - t1)
+    return warmup / (t1 - t0), steps / (t2 - t1), None
 
 
 def main() -> None:
@@ -124,7 +145,7 @@ def main() -> None:
     ):
         results[name] = fn()
         torch.set_num_threads(args.threads)  # a run may have changed it
-        rnd, learn = results[name]
+        rnd, learn, _ = results[name]
         print(f"{name:16s} learning {learn:7.1f} steps/s   (random phase {rnd:8.0f} steps/s)")
         sys.stdout.flush()
 
@@ -132,12 +153,18 @@ def main() -> None:
     for suffix in ("", " + filter"):
         d, s = results["deepra" + suffix][1], results["SB3" + suffix][1]
         print(f"ratio deepra{suffix} / SB3{suffix}: {d / s:.2f}")
+    per_call = results["deepra + filter"][2]
+    on = results["deepra + filter"][1]
+    print(
+        f"filter calls timed inside deepra's learning loop: {1e6 * per_call:.0f} us per step, "
+        f"{100 * per_call * on:.1f} % of a learning step"
+    )
     for who in ("deepra", "SB3"):
         off, on = results[who][1], results[who + " + filter"][1]
         share = 1 - on / off  # (t_on - t_off) / t_on
         print(
-            f"filter share of a {who} learning step: {100 * share:.1f} % "
-            f"({1e6 * (1 / on - 1 / off):.0f} us of {1e6 / on:.0f} us)"
+            f"filter share of a {who} learning step, from the rates: {100 * share:.1f} % "
+            f"({1e6 * (1 / on - 1 / off):.0f} us of {1e6 / on:.0f} us; noisy under load)"
         )
         roff, ron = results[who][0], results[who + " + filter"][0]
         print(

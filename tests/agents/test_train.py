@@ -197,3 +197,24 @@ def test_target_distance_per_coordinate():
     np.testing.assert_allclose(d, [1.0, np.pi - 0.25, 0.5, 1.0])
     d = target_distance(box, np.array([-1.0, -(np.pi - 0.5), 0.0, 0.0]))  # across +-pi
     np.testing.assert_allclose(d, [0.0, 0.25, 0.0, 0.0], atol=1e-12)
+
+
+def test_neural_value_hook_filters_with_a_saved_network(grid_cache, tmp_path):
+    """``value: neural`` loads ``deepra.neural.value.NeuralValue`` (here an untrained network)."""
+    nv = pytest.importorskip("deepra.neural.value")
+    from deepra.config import app_config
+
+    cfg = tiny_config(grid_cache, "train.total_steps=120")
+    model_cfg = {**app_config("train_value", ["neural=cpu"])["neural"]["model"], "width": 16}
+    net = nv.build_network(cfg["problem"], model_cfg)
+    path = nv.NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
+    cfg["value"] = {"source": "neural", "path": str(path)}
+    trainer = Trainer(cfg, tmp_path / "run")
+    assert isinstance(trainer.filter.value_fn, nv.NeuralValue)
+    assert trainer.filter_info.startswith("avoid value from neural")
+    assert trainer.run()["steps"] == 120
+    # a network trained for another problem is refused
+    other = tiny_config(grid_cache, "train.total_steps=120", method="sac_racbf")
+    other["value"] = cfg["value"]
+    with pytest.raises(ValueError, match="mode"):
+        Trainer(other, tmp_path / "run2")
