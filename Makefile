@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: install test demo bench solve-grid lint format clean refine rollouts train-value
+.PHONY: install test demo bench solve-grid lint format clean refine rollouts train-value train-agent reproduce
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -37,10 +37,21 @@ rollouts: $(STAMP)
 train-value: $(STAMP)
 	$(BIN)/python experiments/train_value.py $(ARGS)
 
+train-agent: $(STAMP)
+	$(BIN)/python experiments/train_agent.py $(ARGS)
+
+# The paper's four methods x seeds as one Hydra multirun (joblib locally; hydra/launcher=slurm
+# on a cluster), then Table 1 and Figs. 3-4 from the sweep's CSVs.
+reproduce: $(STAMP)
+	$(BIN)/python experiments/train_agent.py --multirun method=sac,sac_cbf,sac_racbf,sac_racbf_noreset train.seed=13,23,33 hydra.sweep.dir=multirun/reproduce $(ARGS)
+	$(BIN)/python experiments/aggregate.py multirun/reproduce
+
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python benchmarks/grid_solver.py $(ARGS)
 	$(BIN)/python benchmarks/env_speed.py
 	$(BIN)/python benchmarks/filter_latency.py
+	$(BIN)/python benchmarks/sac_speed.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks
