@@ -1,13 +1,7 @@
 """MuJoCo environments; importing this package registers them with gymnasium."""
 
-import os
-
-# Headless rgb_array rendering: MuJoCo picks its GL backend when it is first imported, and
-# its default (GLFW) needs a display. EGL works without one; set MUJOCO_GL to override.
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"
-
-import gymnasium as gym  # noqa: E402
+# MUJOCO_GL (headless EGL rendering) is set in deepra/__init__.py, before mujoco loads.
+import gymnasium as gym
 
 ENV_ID = "deepra/CartpoleSwingup-v0"
 
