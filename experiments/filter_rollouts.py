@@ -46,7 +46,7 @@ TOP = {
     "rollouts",
     "results_dir",
 }
-FILTER = {"alpha", "margin", "value_shift", "solver"}
+FILTER = {"alpha", "margin", "margin_band", "value_shift", "solver"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
@@ -197,6 +197,7 @@ def run(
     fcfg, rcfg = dict(plain["filter"]), dict(plain["rollouts"])
     _check(fcfg, FILTER, "filter")
     _check(rcfg, ROLLOUTS, "rollouts")
+    fcfg.setdefault("margin_band", None)
     if fcfg["solver"] != "closed_form":
         raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
     unknown = set(rcfg["policies"]) - set(POLICIES)
@@ -246,6 +247,7 @@ def run(
                 ShiftedValue(value, shift) if shift else value,
                 alpha=alpha,
                 margin=margin,
+                margin_band=fcfg.get("margin_band"),
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):

@@ -52,7 +52,10 @@ class SafetyFilter:
 
     ``alpha``: a number ``k >= 0`` for ``alpha(v) = k v`` (the authors' ``k = 5``) or a
     callable on floats. ``margin >= 0`` tightens the constraint to ``a . u >= b + margin``
-    (robustness to discretisation of the control step and to interpolation error).
+    (robustness to the value's first-order error, see the README's rollout study). With
+    ``margin_band = V0`` the margin fades linearly from its full size at ``V <= 0`` to none
+    at ``V >= V0``: it acts near the boundary, where the failures happen, and leaves the
+    paper's constraint elsewhere.
     ``solver``: ``"closed_form"`` (exact), ``"cvxpy"`` (a DPP problem built once), or
     ``"auto"``, which picks the closed form: the control set is a box and there is one
     constraint, so the closed form always applies.
@@ -71,6 +74,7 @@ class SafetyFilter:
         cvxpy_solver: str = "OSQP",
         cvxpy_options: dict | None = None,
         margin: float = 0.0,
+        margin_band: float | None = None,
     ) -> None:
         if value_fn.state_dim != dynamics.state_dim:
             raise ValueError(
@@ -89,7 +93,10 @@ class SafetyFilter:
             raise ValueError(f"margin must be finite and >= 0, got {margin}")
         self.dynamics = dynamics
         self.value_fn = value_fn
+        if margin_band is not None and not (math.isfinite(margin_band) and margin_band > 0):
+            raise ValueError(f"margin_band must be None or finite and > 0, got {margin_band}")
         self.margin = float(margin)
+        self.margin_band = None if margin_band is None else float(margin_band)
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
         self.hi = dynamics.u_hi.numpy().astype(np.float64)
@@ -167,7 +174,7 @@ class SafetyFilter:
             return self._fallback(u_nom, v, a, b, "non-finite value, gradient or dynamics", 0.0)
         start = time.perf_counter()
         try:
-            sol = self._solve(u_nom, a, b + self.margin)
+            sol = self._solve(u_nom, a, b + self._margin_at(v))
         except Exception as e:  # a solver bug must not stop training: fall back and say why
             sol = QPSolution(None, f"solver exception: {type(e).__name__}: {e}")
         elapsed = time.perf_counter() - start
@@ -187,6 +194,12 @@ class SafetyFilter:
             reason=None,
             solve_time_s=elapsed,
         )
+
+    def _margin_at(self, v: float) -> float:
+        """The constraint's extra slack at value ``v``: constant, or faded out over the band."""
+        if self.margin_band is None:
+            return self.margin
+        return self.margin * min(max(1.0 - v / self.margin_band, 0.0), 1.0)
 
     def _solve(self, u_nom: np.ndarray, a: np.ndarray, b: float) -> QPSolution:
         if self.qp is not None:
@@ -267,7 +280,11 @@ class SafetyFilter:
         b = -self.alpha(v) - vt - (p * dyn.f0(x)).sum(-1) - worst_d
         lo = self.dynamics.u_lo.to(dev, torch.float64).expand(bsz, m)
         hi = self.dynamics.u_hi.to(dev, torch.float64).expand(bsz, m)
-        u, feasible = _project_batch(u_nom, a, b + self.margin, lo, hi)
+        if self.margin_band is None:
+            extra = self.margin
+        else:
+            extra = self.margin * (1 - v / self.margin_band).clamp(0, 1)
+        u, feasible = _project_batch(u_nom, a, b + extra, lo, hi)
         finite = torch.isfinite(v) & torch.isfinite(b) & torch.isfinite(a).all(-1)
         fallback = ~(feasible & finite)
         u_opt = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))

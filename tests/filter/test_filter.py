@@ -452,3 +452,17 @@ def test_batched_filter_rejects_bad_shapes():
         filt.filter_batch(torch.zeros(3, 2), torch.tensor([1.0, np.nan, 1.0]), torch.zeros(3, 2))
     with pytest.raises(ValueError, match=">= 0"):
         filt.filter_batch(torch.zeros(3, 2), -1.0, torch.zeros(3, 2))
+
+
+def test_margin_band_fades_the_margin_out_over_the_band():
+    # constraint without margin: u >= -0.5 (see the test above); margin 0.4 over band 0.2
+    dyn = Affine(np.array([[1.0], [0.0]]), f0=(0.0, 0.0), d_lo=(0.0, 0.0), d_hi=(0.0, 0.0))
+    for value, extra in [(0.0, 0.4), (0.05, 0.3), (0.2, 0.0), (0.5, 0.0)]:
+        fv = FakeValue(value=value, dvdt=0.0, grad=(1.0, 0.0))
+        filt = SafetyFilter(dyn, fv, alpha=5.0, margin=0.4, margin_band=0.2)
+        r = filt(X, 1.0, np.array([-1.0]))
+        assert r.action[0] == pytest.approx(max(-5 * value + extra, -0.5), abs=1e-12)
+        out = filt.filter_batch(torch.tensor([X]), 1.0, torch.tensor([[-1.0]]))
+        assert float(out.action[0, 0]) == pytest.approx(r.action[0], abs=1e-12)
+    with pytest.raises(ValueError, match="margin_band"):
+        SafetyFilter(dyn, FakeValue(), margin=0.1, margin_band=0.0)
