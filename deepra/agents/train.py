@@ -33,7 +33,6 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -47,6 +46,7 @@ import torch
 
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
+from deepra.checkpoint import atomic_torch_save
 from deepra.config import problem_config
 from deepra.envs.cartpole_env import _BAD, CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
@@ -243,17 +243,6 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix]
 
 
-def _atomic_torch_save(payload: Any, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def _truncate_csv(path: Path, keep: Callable[[dict], bool]) -> None:
     """Keep the rows ``keep`` accepts (rows written after the checkpoint are dropped)."""
     if not path.is_file():
@@ -413,7 +402,7 @@ class Trainer:
         }
 
     def save_checkpoint(self) -> Path:
-        _atomic_torch_save(self.state_dict(), self.checkpoint_path)
+        atomic_torch_save(self.state_dict(), self.checkpoint_path)
         return self.checkpoint_path
 
     def load_checkpoint(self, path: Path) -> None:
@@ -676,7 +665,7 @@ class Trainer:
         }
         (self.output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if done:
-            _atomic_torch_save(
+            atomic_torch_save(
                 {"actor": self.agent.actor.state_dict(), "config": self.cfg},
                 self.output_dir / "actor.pt",
             )

@@ -17,7 +17,6 @@ import fcntl
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from typing import Any
 import torch
 
 import deepra
+from deepra.checkpoint import atomic_torch_save
 from deepra.grid.grid import Axis, Grid
 from deepra.grid.solver import SolverSettings, solve
 from deepra.grid.value import GridValue
@@ -82,15 +82,7 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
         "sha256": _digest(value.values),
         "values": value.values.detach().cpu().contiguous(),
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_torch_save(payload, path)
 
 
 def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None) -> GridValue:

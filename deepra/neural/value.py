@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import torch
 from torch import Tensor
 
 import deepra
+from deepra.checkpoint import atomic_torch_save
 from deepra.grid.grid import Grid
 from deepra.neural.loss import derivatives
 from deepra.neural.model import ModelConfig, ValueNetwork
@@ -92,17 +92,7 @@ def _digest(state: Mapping[str, Tensor]) -> str:
 
 def atomic_save(payload: Mapping[str, Any], path: str | os.PathLike) -> Path:
     """``torch.save`` to a temporary file beside ``path``, then rename over it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(dict(payload), tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_torch_save(dict(payload), path)
 
 
 def save_network(
