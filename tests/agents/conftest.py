@@ -1,14 +1,9 @@
 import pytest
-import torch
 
 
 @pytest.fixture(autouse=True)
-def one_thread():
-    # Tiny networks and single-state filter calls: more threads only add sync cost.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+def _agents_on_one_thread(one_thread):
+    """Every agent test runs on one torch thread (tests/conftest.py's ``one_thread``)."""
 
 
 @pytest.fixture(scope="session")

@@ -24,13 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 DEFAULTS = app_config("filter_rollouts")["filter"]
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    # Batches of 100 states: threads only add sync cost, and under load they spin.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")
