@@ -27,8 +27,8 @@ import torch
 
 from deepra.config import app_config
 from deepra.filter import SafetyFilter
-from deepra.grid import Grid, SolverSettings
-from deepra.grid.io import solve_cached
+from deepra.grid import Grid
+from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,13 +69,9 @@ def main() -> None:
 
     # The same config (and so the same cache entry) as `experiments/solve_grid.py problem=...`.
     cfg = app_config("solve_grid", [f"problem={args.problem}", "progress=false"])
-    pcfg = cfg["problem"]
-    problem = problem_from_config(pcfg)
-    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    times = torch.linspace(-problem.horizon, 0, int(cfg["n_times"]), dtype=torch.float64).tolist()
-    value, path, _ = solve_cached(
-        pcfg, grid, times, SolverSettings(**cfg["solver"]), ROOT / cfg["cache_dir"], progress=False
-    )
+    problem = problem_from_config(cfg["problem"])
+    grid = Grid.from_config(cfg["problem"]["grid"], problem.dynamics.periodic_dims)
+    value, path, _ = solve_from_config(cfg, ROOT)
     print(f"value: {value!r}")
 
     # States where the filter has work to do: near the zero level, with random nominal actions.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -33,3 +34,16 @@ def app_config(
     with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
         cfg = compose(config_name=config_name, overrides=list(overrides))
     return OmegaConf.to_container(cfg, resolve=True)
+
+
+def check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
+    """A ``ValueError`` naming every key of ``cfg`` that is not in ``known``."""
+    unknown = set(cfg) - known
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
+
+
+def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
+    """``~`` expanded; a relative path is taken relative to ``base``."""
+    p = Path(os.path.expanduser(str(path)))
+    return p if p.is_absolute() else Path(base) / p

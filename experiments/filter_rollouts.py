@@ -18,20 +18,18 @@ import os
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import hydra
 import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 
+from deepra.config import check_keys
 from deepra.filter import SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
-from deepra.grid.io import solve_cached
-from deepra.grid.solver import SolverSettings
+from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
@@ -68,12 +66,6 @@ COLUMNS = [
     "rate_error_p01",
     "wall_s",
 ]
-
-
-def _check(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
-    unknown = set(cfg) - known
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
 
 
 def _as_list(v: Any, name: str) -> list[float]:
@@ -193,10 +185,10 @@ def run(
 ) -> list[dict]:
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     plain.pop("hydra", None)
-    _check(plain, TOP, "the filter_rollouts config")
+    check_keys(plain, TOP, "the filter_rollouts config")
     fcfg, rcfg = dict(plain["filter"]), dict(plain["rollouts"])
-    _check(fcfg, FILTER, "filter")
-    _check(rcfg, ROLLOUTS, "rollouts")
+    check_keys(fcfg, FILTER, "filter")
+    check_keys(rcfg, ROLLOUTS, "rollouts")
     fcfg.setdefault("margin_band", None)
     if fcfg["solver"] != "closed_form":
         raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
@@ -213,23 +205,10 @@ def run(
     base_dir = Path(base_dir) if base_dir is not None else _base_dir()
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    cache_dir = Path(os.path.expanduser(plain["cache_dir"]))
-    cache_dir = cache_dir if cache_dir.is_absolute() else base_dir / cache_dir
-
     pcfg = plain["problem"]
     problem = problem_from_config(pcfg)
     grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    settings = SolverSettings(
-        **{
-            k: v
-            for k, v in plain["solver"].items()
-            if k in {f.name for f in fields(SolverSettings)}
-        }
-    )
-    times = torch.linspace(-problem.horizon, 0.0, int(plain["n_times"]), dtype=torch.float64)
-    value, path, _ = solve_cached(
-        pcfg, grid, times.tolist(), settings, cache_dir, progress=bool(plain["progress"])
-    )
+    value, path, _ = solve_from_config(plain, base_dir)
     duration = float(rcfg["duration"] or value.horizon)
     name = pcfg.get("name", "problem")
     print(f"[filter_rollouts] {name}: {value!r} from {path}")

@@ -25,6 +25,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from deepra.config import check_keys, resolve_path
 from deepra.grid.grid import Grid
 from deepra.grid.io import solve_cached
 from deepra.grid.solver import SolverSettings
@@ -35,22 +36,10 @@ TOP_LEVEL_KEYS = {"problem", "solver", "n_times", "cache_dir", "progress", "figu
 FIGURE_KEYS = {"dims", "fixed", "slice_times", "resolution", "bounds"}
 
 
-def _check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
-    unknown = set(cfg) - known
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
-
-
 def solver_settings(cfg: Mapping[str, Any]) -> SolverSettings:
     known = {f.name for f in fields(SolverSettings)}
-    _check_keys(cfg, known, "solver")
+    check_keys(cfg, known, "solver")
     return SolverSettings(**dict(cfg))
-
-
-def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
-    """``~`` expanded; a relative path is taken relative to ``base``."""
-    p = Path(os.path.expanduser(str(path)))
-    return p if p.is_absolute() else Path(base) / p
 
 
 def original_cwd() -> Path:
@@ -69,9 +58,9 @@ def run(
     """The app's logic: solve (or load from cache), plot, write outputs, return the summary."""
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     plain.pop("hydra", None)
-    _check_keys(plain, TOP_LEVEL_KEYS, "the solve_grid config")
+    check_keys(plain, TOP_LEVEL_KEYS, "the solve_grid config")
     fig_cfg = dict(plain["figure"])
-    _check_keys(fig_cfg, FIGURE_KEYS, "figure")
+    check_keys(fig_cfg, FIGURE_KEYS, "figure")
     problem_cfg = plain["problem"]
     if "grid" not in problem_cfg:
         raise ValueError(

@@ -25,6 +25,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from deepra.config import check_keys, resolve_path
 from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
 from deepra.neural.train import CHECKPOINT, NeuralConfig, Trainer
 from deepra.problem import problem_from_config
@@ -43,22 +44,11 @@ TOP_LEVEL_KEYS = {
 RESUME = (False, True, "auto")
 
 
-def _check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
-    unknown = set(cfg) - known
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
-
-
 def original_cwd() -> Path:
     try:
         return Path(hydra.utils.get_original_cwd())
     except ValueError:  # not inside a Hydra app (a test calling run() directly)
         return Path.cwd()
-
-
-def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
-    p = Path(os.path.expanduser(str(path)))
-    return p if p.is_absolute() else Path(base) / p
 
 
 def run(
@@ -73,7 +63,7 @@ def run(
     """
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     plain.pop("hydra", None)
-    _check_keys(plain, TOP_LEVEL_KEYS, "the train_value config")
+    check_keys(plain, TOP_LEVEL_KEYS, "the train_value config")
     resume = plain["resume"]
     if resume not in RESUME:
         raise ValueError(f"resume must be one of {RESUME}, got {resume!r}")

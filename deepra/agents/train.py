@@ -36,7 +36,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +47,7 @@ import torch
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save
-from deepra.config import problem_config
+from deepra.config import check_keys, problem_config, resolve_path
 from deepra.envs.cartpole_env import _BAD, CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
 from deepra.problem import problem_from_config
@@ -136,17 +136,6 @@ def episode_columns(state_names: tuple[str, ...]) -> list[str]:
     ]
 
 
-def check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
-    unknown = set(cfg) - known
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
-
-
-def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
-    p = Path(os.path.expanduser(str(path)))
-    return p if p.is_absolute() else Path(base) / p
-
-
 def target_distance(target: Box, z: np.ndarray) -> np.ndarray:
     """Per-coordinate distance of ``z`` outside the box (0 inside; NaN where unbounded).
 
@@ -171,22 +160,9 @@ def load_value(cfg: Mapping[str, Any], base_dir: Path) -> tuple[ValueFunction, s
     vcfg, pcfg = cfg["value"], cfg["problem"]
     source = vcfg["source"]
     if source == "grid":
-        from deepra.grid.grid import Grid
-        from deepra.grid.io import solve_cached
-        from deepra.grid.solver import SolverSettings
+        from deepra.grid.io import solve_from_config
 
-        problem = problem_from_config(pcfg)
-        if "grid" not in pcfg:
-            raise ValueError("value.source=grid needs a 'grid' node in the problem config")
-        grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-        check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
-        settings = SolverSettings(**cfg["solver"])
-        n = int(cfg["n_times"])
-        times = torch.linspace(-problem.horizon, 0.0, n, dtype=torch.float64).tolist()
-        cache_dir = resolve_path(cfg["cache_dir"], base_dir)
-        value, path, cached = solve_cached(
-            pcfg, grid, times, settings, cache_dir, progress=bool(cfg["progress"])
-        )
+        value, path, cached = solve_from_config(cfg, base_dir)
         return value, f"grid {path} ({'cached' if cached else 'solved now'})"
     if source == "neural":
         # The learned value (DeepReach style) behind the same ValueFunction interface.

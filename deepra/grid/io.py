@@ -161,3 +161,36 @@ def solve_cached(
         value.metadata["config_hash"] = key
         save(value, path)
         return value, path, False
+
+
+def solve_from_config(
+    cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
+) -> tuple[GridValue, Path, bool]:
+    """The cached grid value an app config names: its ``problem`` (with a ``grid`` node),
+    ``solver``, ``n_times`` and ``cache_dir`` (relative to ``base_dir``), as
+    ``experiments/solve_grid.py`` solves it, so every app shares one cache entry."""
+    from dataclasses import fields
+
+    from deepra.config import check_keys, resolve_path
+
+    pcfg = cfg["problem"]
+    if "grid" not in pcfg:
+        raise ValueError(
+            "the problem config needs a 'grid' node (lo, hi, shape, periodic_dims, ...)"
+        )
+    problem = problem_from_config(pcfg)
+    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
+    check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
+    n = int(cfg["n_times"])
+    if n < 2:
+        raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n}")
+    times = torch.linspace(-problem.horizon, 0.0, n, dtype=torch.float64).tolist()
+    show = bool(cfg.get("progress", True)) if progress is None else progress
+    return solve_cached(
+        pcfg,
+        grid,
+        times,
+        SolverSettings(**cfg["solver"]),
+        resolve_path(cfg["cache_dir"], base_dir),
+        progress=show,
+    )

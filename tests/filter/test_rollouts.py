@@ -11,13 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from deepra.config import app_config
 from deepra.filter import SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
-from deepra.grid import Grid, SolverSettings
-from deepra.grid.io import solve_cached
+from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -30,13 +28,9 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 @pytest.fixture(scope="module")
 def demo():
     cfg = app_config("solve_grid", ["problem=cartpole_demo"])
-    pcfg = cfg["problem"]
-    problem = problem_from_config(pcfg)
-    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    times = torch.linspace(-problem.horizon, 0, cfg["n_times"], dtype=torch.float64).tolist()
-    value, _, _ = solve_cached(
-        pcfg, grid, times, SolverSettings(**cfg["solver"]), ROOT / cfg["cache_dir"], progress=False
-    )
+    problem = problem_from_config(cfg["problem"])
+    value, _, _ = solve_from_config(cfg, ROOT, progress=False)
+    grid = value.grid
     lo = np.array([a.lo for a in grid.axes])
     hi = np.array([a.hi for a in grid.axes])
     starts = sample_safe_states(value, lo, hi, 100, value.horizon, np.random.default_rng(0))
