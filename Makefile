@@ -22,8 +22,9 @@ install: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests
 
+# Solve (or load) the coarse cartpole value, filtered vs unfiltered episodes, table, GIF.
 demo: $(STAMP)
-	$(BIN)/python experiments/solve_grid.py problem=cartpole_demo
+	$(BIN)/python experiments/demo.py $(ARGS)
 
 solve-grid: $(STAMP)
 	$(BIN)/python experiments/solve_grid.py $(ARGS)
