@@ -2,6 +2,7 @@
 #
 #   python experiments/evaluate_value.py problem=double_integrator value=outputs/.../value.pt
 #   python experiments/evaluate_value.py value=run/value.pt delta=0.05 truth.source=file truth.path=grid.pt
+#   python experiments/evaluate_value.py value=run/value.pt certify.enabled=false   # metrics only
 #
 # The network file stores the problem it was trained for; `problem=` must name the same
 # problem (the file is refused otherwise, naming the differences).
@@ -41,6 +42,21 @@ figure:
   slice_times: [-0.8, -1.6, -2.4, -3.2]
   resolution: 201
   bounds: null
+
+# Scenario-based certification (deepra/neural/certify.py): the level delta such that rollouts of
+# the network's own optimal control from V >= delta are safe and reach the target, with a
+# Clopper-Pearson bound on the violation rate there. Writes value_certified.pt (V - delta).
+certify:
+  enabled: true
+  n_calibrate: 2000      # rollouts from V >= 0 that pick delta (also the rollout check)
+  n_verify: 3000         # fresh rollouts from V >= delta; 0 violations: eps <= 0.23 % at beta 1e-3
+  beta: 1.0e-3           # the bound holds with confidence 1 - beta
+  times: null            # start times; null: every dt step of [-T, 0]
+  dt: 0.01               # control period (the env's); zero-order hold, RK4
+  disturbance: worst     # worst (against grad V) | zero | random
+  seed: 0
+  n_volume: 200000       # uniform states x times for the shares of the safe sets
+  save: true
 
 hydra:
   run:

@@ -8,10 +8,16 @@
 #   python experiments/filter_rollouts.py problem=cartpole_demo rollouts.n=200 'filter.alpha=[1,5,20]'
 #
 # The value function is the grid solution of `problem` (conf/problem/), solved or loaded from
-# the cache exactly as experiments/solve_grid.py does, with its solver settings.
+# the cache exactly as experiments/solve_grid.py does, or a trained network (value.source=neural;
+# starts then come from the network's own safe set V - delta >= 0).
 defaults:
   - solve_grid
   - _self_
+
+value:                   # the filter's value function (as in train_agent.yaml)
+  source: grid           # grid: the grid solution of `problem` (cached) | neural: a trained network
+  path: null             # neural: the network file
+  delta: null            # neural: filter on V - delta; null: the level stored in the file
 
 filter:
   alpha: [5.0]           # alpha(V) = k V; a list runs each (the paper: 5)

@@ -31,6 +31,7 @@ method:
 value:
   source: grid                  # grid: the grid solution of `problem` (cached) | neural: a trained network
   path: null                    # neural: the network file (deepra.neural.value.NeuralValue.load)
+  delta: null                   # neural: filter on V - delta; null: the level stored in the file
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5)

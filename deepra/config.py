@@ -43,6 +43,46 @@ def check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
         raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
 
 
+VALUE_SOURCES = ("grid", "neural")
+
+
+def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any, str]:
+    """The value function an app config names in its ``value`` node, and where it came from.
+
+    ``value.source``: ``grid``, the grid solution of ``cfg["problem"]`` (solved or loaded
+    from the cache, :func:`deepra.grid.io.solve_from_config`); ``neural``, the network at
+    ``value.path`` (checked against ``cfg["problem"]``), evaluated as ``V - value.delta``
+    (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
+    """
+    vcfg, pcfg = cfg["value"], cfg["problem"]
+    source = vcfg.get("source")
+    if source == "grid":
+        from deepra.grid.io import solve_from_config
+
+        value, path, cached = solve_from_config(cfg, Path(base_dir))
+        return value, f"grid {path} ({'cached' if cached else 'solved now'})"
+    if source == "neural":
+        if not vcfg.get("path"):
+            raise ValueError("value.source=neural needs value.path (a trained network file)")
+        from deepra.neural.value import NeuralValue
+
+        path = resolve_path(vcfg["path"], base_dir)
+        value = NeuralValue.load(path, problem=pcfg, delta=vcfg.get("delta"))
+        return value, f"neural {path} (delta {value.delta:g})"
+    raise ValueError(f"value.source must be one of {VALUE_SOURCES}, got {source!r}")
+
+
+def original_cwd() -> Path:
+    """Where the command was started: Hydra's original cwd inside an app, else the cwd (an
+    app's ``run()`` called directly, e.g. from a test)."""
+    import hydra
+
+    try:
+        return Path(hydra.utils.get_original_cwd())
+    except ValueError:
+        return Path.cwd()
+
+
 def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
     """``~`` expanded; a relative path is taken relative to ``base``."""
     p = Path(os.path.expanduser(str(path)))

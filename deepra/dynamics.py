@@ -185,6 +185,15 @@ class ControlAffineDynamics:
             out = out + (self.D(x) @ d.unsqueeze(-1)).squeeze(-1)
         return out
 
+    def rk4_step(self, x: Tensor, u: Tensor, d: Tensor | None, dt: float | Tensor) -> Tensor:
+        """One RK4 step of length ``dt`` (a number, or ``(..., 1)`` per state) with ``u`` and
+        ``d`` held constant (zero-order hold, as a controller applies them), wrapped."""
+        k1 = self.f(x, u, d)
+        k2 = self.f(x + 0.5 * dt * k1, u, d)
+        k3 = self.f(x + 0.5 * dt * k2, u, d)
+        k4 = self.f(x + dt * k3, u, d)
+        return self.wrap(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+
     def hamiltonian(self, x: Tensor, p: Tensor) -> Tensor:
         """``max_u min_d p . f(x, u, d)`` in closed form for box inputs."""
         x = self.check_state(x)

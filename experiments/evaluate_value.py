@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from deepra.config import check_keys, original_cwd, resolve_path
+from deepra.neural.certify import certify
 from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
 from deepra.neural.value import NeuralValue
 from deepra.problem import problem_from_config
@@ -36,19 +39,20 @@ TOP_LEVEL_KEYS = {
     "progress",
     "eval",
     "figure",
+    "certify",
 }
-
-
-def original_cwd() -> Path:
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:  # not inside a Hydra app (a test calling run() directly)
-        return Path.cwd()
-
-
-def resolve_path(path: str | os.PathLike, base: str | os.PathLike) -> Path:
-    p = Path(os.path.expanduser(str(path)))
-    return p if p.is_absolute() else Path(base) / p
+CERTIFY = {
+    "enabled",
+    "n_calibrate",
+    "n_verify",
+    "beta",
+    "times",
+    "dt",
+    "disturbance",
+    "seed",
+    "n_volume",
+    "save",
+}
 
 
 def run(
@@ -58,12 +62,9 @@ def run(
 ) -> dict[str, Any]:
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     plain.pop("hydra", None)
-    unknown = set(plain) - TOP_LEVEL_KEYS
-    if unknown:
-        raise ValueError(
-            f"unknown key(s) {sorted(unknown)} in the evaluate_value config; "
-            f"known: {sorted(TOP_LEVEL_KEYS)}"
-        )
+    check_keys(plain, TOP_LEVEL_KEYS, "the evaluate_value config")
+    ccfg = dict(plain.get("certify") or {"enabled": False})
+    check_keys(ccfg, CERTIFY, "certify")
     if plain["truth"].get("source") == "none":
         raise ValueError("evaluate_value needs a truth: truth.source=grid or file")
     base_dir = Path(base_dir) if base_dir is not None else original_cwd()
@@ -101,6 +102,10 @@ def run(
         "metrics_mean": {k: mean_over_times(v) for k, v in per_time.items()},
         "figure": str(png.resolve()),
     }
+    if ccfg.get("enabled"):
+        summary["certificate"] = run_certification(
+            learned, truth, problem, problem_cfg, ccfg, evaluator, output_dir
+        )
     (output_dir / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"[evaluate_value] {learned!r} vs {truth_from}")
     for where, rows in per_time.items():
@@ -111,8 +116,59 @@ def run(
                 f"  {100 * m['false_unsafe']:9.3f} %"
             )
     print(f"[evaluate_value] figure {png}")
+    if "certificate" in summary:
+        c = summary["certificate"]
+        print(
+            f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "
+            f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts\n"
+            f"[evaluate_value] certified delta {c['delta']:.4g}: {c['verify_violations']} "
+            f"violations in {c['n_verify']} fresh rollouts from V >= delta, so the violation "
+            f"rate there is <= {100 * c['eps']:.3g} % with confidence {1 - c['beta']:g}; "
+            f"V >= delta keeps {100 * c['true_safe_kept']:.1f} % of the true safe set "
+            f"(false-safe {100 * c['false_safe']:.3f} % of all states)"
+        )
     sys.stdout.flush()
     return summary
+
+
+def run_certification(
+    learned: NeuralValue,
+    truth: Any,
+    problem: Any,
+    problem_cfg: Mapping[str, Any],
+    ccfg: Mapping[str, Any],
+    evaluator: Any,
+    output_dir: Path,
+) -> dict[str, Any]:
+    """The scenario-based level ``delta`` (deepra/neural/certify.py), the metrics of
+    ``V - delta`` against the truth, and (``save``) the network with its ``delta``."""
+    base = learned.with_delta(0.0)
+    lo, hi = evaluator.lo, evaluator.hi
+    t0 = time.perf_counter()
+    cert = certify(
+        base,
+        problem,
+        lo,
+        hi,
+        times=ccfg["times"],
+        n_calibrate=int(ccfg["n_calibrate"]),
+        n_verify=int(ccfg["n_verify"]),
+        beta=float(ccfg["beta"]),
+        dt=float(ccfg["dt"]),
+        disturbance=ccfg["disturbance"],
+        seed=int(ccfg["seed"]),
+        truth=truth,
+        n_volume=int(ccfg["n_volume"]),
+    )
+    out = cert.to_dict()
+    out["seconds"] = time.perf_counter() - t0
+    certified = base.with_delta(cert.delta)
+    per_time = evaluator.per_time(certified)
+    out["metrics"] = per_time
+    out["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
+    if ccfg["save"]:
+        out["value"] = str(certified.save(output_dir / "value_certified.pt", problem_cfg).resolve())
+    return out
 
 
 @hydra.main(config_path="../conf", config_name="evaluate_value", version_base=None)

@@ -25,11 +25,10 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys
+from deepra.config import check_keys, load_value, original_cwd
 from deepra.filter import SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
-from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
@@ -43,6 +42,7 @@ TOP = {
     "filter",
     "rollouts",
     "results_dir",
+    "value",
 }
 FILTER = {"alpha", "margin", "margin_band", "value_shift", "solver"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
@@ -76,13 +76,6 @@ def _as_list(v: Any, name: str) -> list[float]:
         raise ValueError(
             f"filter.{name} must be a number or a list of numbers, got {v!r}"
         ) from None
-
-
-def _base_dir() -> Path:
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:
-        return Path.cwd()
 
 
 def write_table(rows: list[dict], path: Path) -> None:
@@ -202,13 +195,15 @@ def run(
     if n < 1:
         raise ValueError(f"rollouts.n must be >= 1, got {n}")
 
-    base_dir = Path(base_dir) if base_dir is not None else _base_dir()
+    base_dir = Path(base_dir) if base_dir is not None else original_cwd()
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     pcfg = plain["problem"]
     problem = problem_from_config(pcfg)
     grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    value, path, _ = solve_from_config(plain, base_dir)
+    plain.setdefault("value", {"source": "grid"})
+    check_keys(plain["value"], {"source", "path", "delta"}, "value")
+    value, path = load_value(plain, base_dir)
     duration = float(rcfg["duration"] or value.horizon)
     name = pcfg.get("name", "problem")
     print(f"[filter_rollouts] {name}: {value!r} from {path}")
@@ -246,7 +241,7 @@ def run(
                     )
                     row = dict(
                         problem=name,
-                        grid=grid.describe(),
+                        grid=grid.describe() if path.startswith("grid") else path,
                         alpha=alpha,
                         margin=margin,
                         value_shift=shift,
@@ -281,7 +276,7 @@ def run(
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
-    run(cfg, HydraConfig.get().runtime.output_dir, _base_dir())
+    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
 
 
 if __name__ == "__main__":

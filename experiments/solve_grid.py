@@ -25,7 +25,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, resolve_path
+from deepra.config import check_keys, original_cwd, resolve_path
 from deepra.grid.grid import Grid
 from deepra.grid.io import solve_cached
 from deepra.grid.solver import SolverSettings
@@ -40,14 +40,6 @@ def solver_settings(cfg: Mapping[str, Any]) -> SolverSettings:
     known = {f.name for f in fields(SolverSettings)}
     check_keys(cfg, known, "solver")
     return SolverSettings(**dict(cfg))
-
-
-def original_cwd() -> Path:
-    """Where the command was started (Hydra's original cwd when run as a Hydra app)."""
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:  # HydraConfig not set: called directly, e.g. from a test
-        return Path.cwd()
 
 
 def run(

@@ -25,14 +25,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.agents.train import Trainer, train
-
-
-def original_cwd() -> Path:
-    """Where the command was started (Hydra's original cwd when run as a Hydra app)."""
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:  # HydraConfig not set: called directly, e.g. from a test
-        return Path.cwd()
+from deepra.config import original_cwd
 
 
 def run(

@@ -25,7 +25,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, resolve_path
+from deepra.config import check_keys, original_cwd, resolve_path
 from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
 from deepra.neural.train import CHECKPOINT, NeuralConfig, Trainer
 from deepra.problem import problem_from_config
@@ -42,13 +42,6 @@ TOP_LEVEL_KEYS = {
     "figure",
 }
 RESUME = (False, True, "auto")
-
-
-def original_cwd() -> Path:
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:  # not inside a Hydra app (a test calling run() directly)
-        return Path.cwd()
 
 
 def run(

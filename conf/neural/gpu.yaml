@@ -14,7 +14,11 @@ model:
   boundary: construction    # construction: V = w min(l, g) + tau NN | loss: DeepReach's boundary loss
   terminal_decay: null      # construction: w = exp(-tau / (terminal_decay horizon)); null: w = 1
   output_scale: 1.0
+  squash: null              # c: learn c tanh(V / c) (same zero set, values within +-c); null: V itself
 loss:
+  kind: residual            # residual: the VI residual (DeepReach) | backup: one-step dynamic programming
+  backup_dt: 0.1            # backup: seconds per backup step
+  target_every: 200         # backup: iterations between refreshes of the frozen target network
   norm: l1                  # l1 | l2 of the VI residual (and of the boundary error)
   boundary_weight: 1.0      # boundary: loss only; the starting weight
   adaptive_weight: true     # weight <- ratio of the PDE and boundary gradient norms (EMA)

@@ -47,12 +47,11 @@ import torch
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save
-from deepra.config import check_keys, problem_config, resolve_path
+from deepra.config import check_keys, load_value, problem_config
 from deepra.envs.cartpole_env import _BAD, CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
 from deepra.problem import problem_from_config
 from deepra.sets import Box
-from deepra.value import ValueFunction
 
 CHECKPOINT_FORMAT = "deepra.sac_checkpoint"
 CHECKPOINT_VERSION = 1
@@ -73,7 +72,7 @@ TOP = {
     "resume",
 }
 METHOD = {"name", "filter"}
-VALUE = {"source", "path"}
+VALUE = {"source", "path", "delta"}
 FILTER = {"alpha", "margin", "solver"}
 TRAIN = {
     "seed",
@@ -96,7 +95,6 @@ RESUMABLE = {
     "train.log_every",
     "train.threads",
 }
-VALUE_SOURCES = ("grid", "neural")
 BUFFER_ACTIONS = ("executed", "nominal")
 LOSS_COLUMNS = [
     "step",
@@ -155,28 +153,6 @@ def target_distance(target: Box, z: np.ndarray) -> np.ndarray:
 
 
 # --- the value function and the filter ----------------------------------------------------------
-def load_value(cfg: Mapping[str, Any], base_dir: Path) -> tuple[ValueFunction, str]:
-    """The filter's value: the grid solution of ``cfg["problem"]`` or a trained network."""
-    vcfg, pcfg = cfg["value"], cfg["problem"]
-    source = vcfg["source"]
-    if source == "grid":
-        from deepra.grid.io import solve_from_config
-
-        value, path, cached = solve_from_config(cfg, base_dir)
-        return value, f"grid {path} ({'cached' if cached else 'solved now'})"
-    if source == "neural":
-        # The learned value (DeepReach style) behind the same ValueFunction interface.
-        if not vcfg.get("path"):
-            raise ValueError("value.source=neural needs value.path (a trained network file)")
-        try:
-            from deepra.neural.value import NeuralValue
-        except ImportError as e:
-            raise ValueError(f"value.source=neural needs deepra.neural.value: {e}") from e
-        path = resolve_path(vcfg["path"], base_dir)
-        return NeuralValue.load(path, problem=pcfg), f"neural {path}"
-    raise ValueError(f"value.source must be one of {VALUE_SOURCES}, got {source!r}")
-
-
 def build_filter(cfg: Mapping[str, Any], base_dir: Path) -> tuple[SafetyFilter, str]:
     fcfg = cfg["filter"]
     problem = problem_from_config(cfg["problem"])

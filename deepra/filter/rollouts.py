@@ -71,11 +71,7 @@ def toward_failure_policy(
         u = cands.repeat(n).unsqueeze(-1)
         worst = problem.safety_function(x)
         for _ in range(horizon_steps):
-            k1 = dyn.f(x, u)
-            k2 = dyn.f(x + 0.5 * dt * k1, u)
-            k3 = dyn.f(x + 0.5 * dt * k2, u)
-            k4 = dyn.f(x + dt * k3, u)
-            x = dyn.wrap(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+            x = dyn.rk4_step(x, u, None, dt)
             worst = torch.minimum(worst, problem.safety_function(x))
         best = worst.reshape(n, 3).argmin(1)
         return cands[best].numpy()[:, None]

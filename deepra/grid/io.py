@@ -26,7 +26,7 @@ import torch
 import deepra
 from deepra.checkpoint import atomic_torch_save
 from deepra.grid.grid import Axis, Grid
-from deepra.grid.solver import SolverSettings, solve
+from deepra.grid.solver import NUMERICS_VERSION, SolverSettings, solve
 from deepra.grid.value import GridValue
 from deepra.problem import _plain, problem_from_config
 
@@ -75,6 +75,8 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "deepra_version": deepra.__version__,
+        # what produced the values: a solver run records the current numerics
+        "numerics_version": value.metadata.get("numerics_version", NUMERICS_VERSION),
         "problem": _problem_key(problem_cfg) if problem_cfg is not None else None,
         "grid": value.grid.to_config(),
         "times": value.times.tolist(),
@@ -123,6 +125,7 @@ def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = Non
     problem = problem_from_config(stored) if stored is not None else None
     meta = dict(payload.get("metadata") or {})
     meta["deepra_version"] = payload.get("deepra_version")
+    meta["numerics_version"] = payload.get("numerics_version")
     meta["path"] = str(path)
     return GridValue(grid=grid, times=times, values=values, problem=problem, metadata=meta)
 
@@ -153,12 +156,16 @@ def solve_cached(
     with _locked(path.with_suffix(".lock")):
         if path.is_file():
             try:
-                return load(path, expect_problem=problem_cfg), path, True
+                cached = load(path, expect_problem=problem_cfg)
             except ArtifactError:
-                path.unlink()  # a corrupt cache entry is recomputed, not trusted
+                cached = None  # a corrupt cache entry is recomputed, not trusted
+            if cached is not None and cached.metadata["numerics_version"] == NUMERICS_VERSION:
+                return cached, path, True
+            path.unlink()  # corrupt, or solved by other numerics: solved again
         problem = problem_from_config(problem_cfg)
         value = solve(problem, grid, times, settings, progress=progress)
         value.metadata["config_hash"] = key
+        value.metadata["numerics_version"] = NUMERICS_VERSION
         save(value, path)
         return value, path, False
 

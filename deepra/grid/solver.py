@@ -37,6 +37,12 @@ INTEGRATORS = ("rk1", "rk2", "rk3")
 DISSIPATIONS = ("global", "local")
 
 
+# Bump whenever a change alters the solutions the solver computes (scheme, dissipation, time
+# stepping): cached grid values from other numerics are then solved again, never served.
+# 1: the numerics since d2777c8 (plain WENO5 weights, float64 CFL step).
+NUMERICS_VERSION = 1
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """How the grid PDE is discretised.

@@ -23,10 +23,11 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from deepra.neural.model import ValueNetwork, dataclass_from_config
+from deepra.neural.model import ValueNetwork, dataclass_from_config, squash
 from deepra.problem import Mode, ReachAvoidProblem
 
 NORMS = ("l1", "l2")
+KINDS = ("residual", "backup")
 
 
 @dataclass(frozen=True)
@@ -39,10 +40,20 @@ class LossConfig:
     adaptive_every: int  # iterations between weight updates
     adaptive_momentum: float  # weight <- m weight + (1 - m) ratio
     max_boundary_weight: float  # cap, so a vanishing boundary gradient cannot blow it up
+    kind: str = "residual"  # residual: the VI residual | backup: one-step dynamic programming
+    backup_dt: float = 0.1  # backup: seconds per backup step
+    target_every: int = 200  # backup: iterations between refreshes of the target network
 
     def __post_init__(self) -> None:
         if self.norm not in NORMS:
             raise ValueError(f"unknown loss norm {self.norm!r}; expected one of {NORMS}")
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown loss kind {self.kind!r}; expected one of {KINDS}")
+        if not self.backup_dt > 0 or self.target_every < 1:
+            raise ValueError(
+                f"loss backup_dt must be > 0 and target_every >= 1, got {self.backup_dt}, "
+                f"{self.target_every}"
+            )
         if not self.boundary_weight >= 0 or not self.max_boundary_weight > 0:
             raise ValueError("loss boundary_weight must be >= 0 and max_boundary_weight > 0")
         if self.adaptive_every < 1:
@@ -91,12 +102,68 @@ def vi_residual(
     return torch.minimum(g - value, dyn)
 
 
-def residual(problem: ReachAvoidProblem, x: Tensor, d: Derivatives) -> Tensor:
-    """The VI residual of ``problem`` at states ``x`` for value and derivatives ``d``."""
+def residual(
+    problem: ReachAvoidProblem, x: Tensor, d: Derivatives, squash_c: float | None = None
+) -> Tensor:
+    """The VI residual of ``problem`` at states ``x`` for value and derivatives ``d``
+    (with ``l`` and ``g`` squashed by ``squash_c``, see :func:`deepra.neural.model.squash`)."""
     ham = problem.dynamics.hamiltonian(x, d.grad)
-    g = problem.safety_function(x)
-    l = problem.target_function(x) if problem.mode is Mode.TUBE else None
+    g = squash(problem.safety_function(x), squash_c)
+    l = squash(problem.target_function(x), squash_c) if problem.mode is Mode.TUBE else None
     return vi_residual(problem.mode, d.value, d.dvdt, ham, l, g)
+
+
+def control_vertices(problem: ReachAvoidProblem, like: Tensor) -> Tensor:
+    """The control box's vertices and its centre, ``(2^m + 1, m)``: the candidates of the
+    backup's maximisation (an affine system's optimal control is bang-bang where the
+    switching function is nonzero)."""
+    c, r = problem.dynamics.control_box(like)
+    m = c.numel()
+    signs = torch.tensor(
+        [[1.0 if (k >> i) & 1 else -1.0 for i in range(m)] for k in range(2**m)],
+        dtype=like.dtype,
+        device=like.device,
+    )
+    return torch.cat([c + signs * r, c.reshape(1, m)])
+
+
+def backup_target(
+    problem: ReachAvoidProblem,
+    target: ValueNetwork,
+    x: Tensor,
+    tau: Tensor,
+    dt: float,
+) -> Tensor:
+    """One dynamic-programming step of the mode's value, from the target network.
+
+    ``V(x, tau) = min{g, max{l, max_u min_d V(x', tau - h)}}`` (tube; without ``l`` for set
+    and avoid), with ``h = min(dt, tau)`` and ``x'`` the RK4 step of length ``h`` under a
+    constant ``u`` (the control box's vertices and centre) and the disturbance that is worst
+    for the target's ``grad V`` at ``x``. At ``tau - h = 0`` the exact terminal value
+    (squashed like the network's) replaces the network, so the boundary condition enters
+    exactly for either parametrisation. Unlike the residual, which only relates ``V`` to its
+    own derivatives, each refresh of the target carries the terminal information ``dt``
+    further back in time.
+    """
+    dyn = problem.dynamics
+    with torch.no_grad():
+        d = derivatives(target, x, -tau, create_graph=False)
+        dist = dyn.optimal_disturbance(x, d.grad.to(x.dtype))
+    h = torch.minimum(tau, torch.full_like(tau, dt))
+    prev = tau - h
+    at_end = prev <= 0
+    c = target.config.squash
+    best = None
+    with torch.no_grad():
+        for u in control_vertices(problem, x):
+            u = u.expand(x.shape[0], -1)
+            xn = dyn.rk4_step(x, u, dist, h.unsqueeze(-1))
+            v = torch.where(at_end, target.terminal(xn), target(xn, prev))
+            best = v if best is None else torch.maximum(best, v)
+        g = squash(problem.safety_function(x), c)
+        if problem.mode is Mode.TUBE:
+            best = torch.maximum(best, squash(problem.target_function(x), c))
+        return torch.minimum(best, g)
 
 
 def reduce(r: Tensor, norm: str) -> Tensor:

@@ -19,19 +19,22 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from deepra.neural.model import squash
 from deepra.plotting import slice_values
 from deepra.value import ValueFunction
 
 METRICS = ("mse", "iou", "false_safe", "false_unsafe")
 
 
-def set_metrics(learned: Tensor, truth: Tensor) -> dict[str, float]:
-    """The four metrics of two value arrays of the same shape."""
+def set_metrics(learned: Tensor, truth: Tensor, squash_c: float | None = None) -> dict[str, float]:
+    """The four metrics of two value arrays of the same shape. A network that learned the
+    squashed value (``squash_c``, see :func:`deepra.neural.model.squash`) is compared in MSE
+    with the squashed truth; the set metrics do not depend on it."""
     if learned.shape != truth.shape:
         raise ValueError(
             f"value arrays differ in shape: {tuple(learned.shape)} vs {tuple(truth.shape)}"
         )
-    a, b = learned.to(torch.float64), truth.to(torch.float64)
+    a, b = learned.to(torch.float64), squash(truth.to(torch.float64), squash_c)
     n = max(a.numel(), 1)
     sa, sb = a >= 0, b >= 0
     union = int((sa | sb).sum())
@@ -66,7 +69,7 @@ def compare_on_states(
         for t in times:
             a = learned.value(states, float(t)).detach().cpu()
             b = truth.value(states, float(t)).detach().cpu()
-            out[f"{float(t):g}"] = set_metrics(a, b)
+            out[f"{float(t):g}"] = set_metrics(a, b, getattr(learned, "squash", None))
     return out
 
 
@@ -84,7 +87,7 @@ def compare_on_slice(
     da = slice_values(learned, times, dims, fixed, bounds, resolution, problem)
     db = slice_values(truth, times, dims, fixed, bounds, resolution, problem)
     out = {
-        f"{t:g}": set_metrics(va, vb)
+        f"{t:g}": set_metrics(va, vb, getattr(learned, "squash", None))
         for t, va, vb in zip(da.times, da.values, db.values, strict=True)
     }
     return out, da, db
@@ -177,6 +180,7 @@ class Evaluator:
         resolution: int,
     ) -> None:
         self.truth, self.problem = truth, problem
+        self.lo, self.hi = [float(v) for v in lo], [float(v) for v in hi]
         self.times = [float(t) for t in times]
         self.slice_args = (dims, fixed, bounds, int(resolution))
         self.states = sample_states(lo, hi, n_states, seed)
@@ -194,14 +198,15 @@ class Evaluator:
         """``{"states": {t: metrics}, "slice": {t: metrics}}``."""
         if self.truth is None:
             return {}
+        c = getattr(learned, "squash", None)
         with torch.no_grad():
             on_states = {
-                f"{t:g}": set_metrics(learned.value(self.states, t).detach().cpu(), ref)
+                f"{t:g}": set_metrics(learned.value(self.states, t).detach().cpu(), ref, c)
                 for t, ref in self.truth_states.items()
             }
         d = self._learned_slice(learned)
         on_slice = {
-            f"{t:g}": set_metrics(va, vb)
+            f"{t:g}": set_metrics(va, vb, c)
             for t, va, vb in zip(d.times, d.values, self.truth_slice.values, strict=True)
         }
         return {"states": on_states, "slice": on_slice}

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from typing import Any
 
 import torch
@@ -47,7 +47,9 @@ def dataclass_from_config(cls: type, cfg: Mapping[str, Any] | None, where: str) 
     unknown = set(cfg) - known
     if unknown:
         raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
-    missing = known - set(cfg)
+    # fields with a default may be left out (configs and checkpoints older than the field)
+    required = {f.name for f in fields(cls) if f.default is MISSING}
+    missing = required - set(cfg)
     if missing:
         raise ValueError(f"{where} is missing key(s) {sorted(missing)}")
     return cls(**cfg)
@@ -66,6 +68,7 @@ class ModelConfig:
     boundary: str  # construction | loss
     terminal_decay: float | None  # construction: w = exp(-tau / (decay T)); null: w = 1
     output_scale: float  # s in V = w V0 + tau s NN (or V = s NN)
+    squash: float | None = None  # c: learn V for l, g mapped through c tanh(. / c); null: raw
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.depth < 1:
@@ -87,6 +90,8 @@ class ModelConfig:
             )
         if not self.output_scale > 0:
             raise ValueError(f"model output_scale must be positive, got {self.output_scale}")
+        if self.squash is not None and not self.squash > 0:
+            raise ValueError(f"model squash must be positive or null, got {self.squash}")
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> ModelConfig:
@@ -94,6 +99,20 @@ class ModelConfig:
 
     def to_config(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def squash(v: Tensor, c: float | None) -> Tensor:
+    """``c tanh(v / c)`` (identity for ``c = None``).
+
+    Any increasing ``phi`` with ``phi(0) = 0`` maps the value of ``(l, g)`` to the value of
+    ``(phi(l), phi(g))`` exactly: max and min commute with ``phi``, and the Hamiltonian is
+    positively homogeneous in ``grad V``, so ``phi(V)`` solves the same variational
+    inequality. Its zero level set, all the filter and the set metrics use, is unchanged. The
+    squash keeps the values the network must fit within ``(-c, c)``: on the paper's cartpole
+    the true ``V`` spans ``[-10, 0.1]``, and errors of a tenth of that range swamp the whole
+    positive part.
+    """
+    return v if c is None else c * torch.tanh(v / c)
 
 
 class Siren(nn.Module):
@@ -195,8 +214,8 @@ class ValueNetwork(nn.Module):
         return torch.stack(cols, dim=-1)
 
     def terminal(self, x: Tensor) -> Tensor:
-        """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only (in ``x``'s dtype)."""
-        return self.problem.terminal_value(x)
+        """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only (in ``x``'s dtype), squashed."""
+        return squash(self.problem.terminal_value(x), self.config.squash)
 
     def forward(self, x: Tensor, tau: Tensor) -> Tensor:
         out = self.config.output_scale * self.net(self.encode(x, tau)).to(x.dtype)

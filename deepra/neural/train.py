@@ -9,7 +9,9 @@ frozen dataclass that names unknown and missing keys. One iteration:
    ``tau_max`` is 0 during the pretraining iterations and then widens linearly to the horizon
    (DeepReach's curriculum);
 2. the VI residual of :mod:`deepra.neural.loss` (and, for ``boundary: loss``, the boundary
-   loss with its adaptive weight; pretraining then uses the boundary loss alone);
+   loss with its adaptive weight; pretraining then uses the boundary loss alone), or with
+   ``loss.kind: backup`` the error to a one-step dynamic-programming target computed from a
+   frozen copy of the network refreshed every ``loss.target_every`` iterations;
 3. one Adam step, learning rate constant or cosine-decayed.
 
 All randomness of a run after initialisation comes from one ``torch.Generator`` on the
@@ -22,6 +24,7 @@ SIGTERM arrives (the loop finishes its iteration, saves and returns).
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import signal
 import time
@@ -33,7 +36,14 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from deepra.neural.loss import AdaptiveWeight, LossConfig, derivatives, reduce, residual
+from deepra.neural.loss import (
+    AdaptiveWeight,
+    LossConfig,
+    backup_target,
+    derivatives,
+    reduce,
+    residual,
+)
 from deepra.neural.model import ModelConfig, ValueNetwork, dataclass_from_config
 from deepra.neural.value import (
     CheckpointError,
@@ -375,6 +385,7 @@ class Trainer:
         self.params = [p for p in self.model.parameters() if p.requires_grad]
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.optim.lr, betas=cfg.optim.betas)
         self.adaptive = AdaptiveWeight(cfg.loss)
+        self.target: ValueNetwork | None = None  # loss kind backup: the frozen copy
         self.iteration = 0
         self.elapsed = 0.0  # training seconds over all sessions of this run
         self.last: dict[str, float] = {}
@@ -389,14 +400,20 @@ class Trainer:
         x, tau = self.sampler.sample(tau_max)
         pretraining = it < cfg.curriculum.pretrain_iterations
         out: dict[str, Tensor | float] = {"curriculum/tau_max": tau_max, "lr": lr}
-        if cfg.model.boundary == "loss":
+        if cfg.loss.kind == "backup":
+            if self.target is None or it % cfg.loss.target_every == 0:
+                self._refresh_target()
+            y = backup_target(self.problem, self.target, x, tau, cfg.loss.backup_dt)
+            loss = reduce(self.model(x, tau) - y, cfg.loss.norm)
+            out["loss/backup"] = loss
+        elif cfg.model.boundary == "loss":
             at0 = tau == 0
             if pretraining:  # boundary only: no derivatives needed
                 v0 = self.model(x[at0], tau[at0])
                 loss = bc = reduce(v0 - self.model.terminal(x[at0]), cfg.loss.norm)
             else:
                 d = derivatives(self.model, x, -tau, create_graph=True)
-                pde = reduce(residual(self.problem, x, d), cfg.loss.norm)
+                pde = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
                 bc = reduce(d.value[at0] - self.model.terminal(x[at0]), cfg.loss.norm)
                 w = self.adaptive.update(it, pde, bc, self.params)
                 loss = pde + w * bc
@@ -405,7 +422,7 @@ class Trainer:
             out["loss/boundary_weight"] = self.adaptive.weight
         else:
             d = derivatives(self.model, x, -tau, create_graph=True)
-            loss = reduce(residual(self.problem, x, d), cfg.loss.norm)
+            loss = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
             out["loss/pde"] = loss
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -415,6 +432,11 @@ class Trainer:
         out["loss/total"] = loss.detach()
         self.iteration += 1
         return out
+
+    def _refresh_target(self) -> None:
+        if self.target is None:
+            self.target = copy.deepcopy(self.model).requires_grad_(False)
+        self.target.load_state_dict(self.model.state_dict())
 
     # --- checkpoints ----------------------------------------------------------------------
     @property
@@ -433,6 +455,8 @@ class Trainer:
         }
         if self.device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        if self.target is not None:
+            state["target"] = self.target.state_dict()
         return state
 
     def save_checkpoint(self) -> Path:
@@ -473,6 +497,9 @@ class Trainer:
                 torch.cuda.set_rng_state_all(training["cuda_rng"])
             self.iteration = int(training["iteration"])
             self.elapsed = float(training["elapsed"])
+            if "target" in training:
+                self._refresh_target()
+                self.target.load_state_dict(training["target"])
         except (KeyError, RuntimeError, ValueError, TypeError) as e:
             raise CheckpointError(f"{path}: malformed training state: {e!r}") from None
 

@@ -197,6 +197,7 @@ class NeuralValue(ValueFunction):
         self.state_dim = model.state_dim
         self.horizon = model.horizon
         self.delta = float(delta)
+        self.squash = model.config.squash  # the network learned c tanh(V / c), if set
         self.metadata = dict(metadata or {})
         self.batch_size = int(batch_size)
 

@@ -27,13 +27,9 @@ def params() -> CartPoleParams:
 
 
 def rk4_step(params: CartPoleParams, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Classic RK4 of ``f(z, u, d=0)`` over one time step, control held."""
-    dyn, h = params.dynamics(), params.timestep
-    k1 = dyn.f(z, u)
-    k2 = dyn.f(z + h / 2 * k1, u)
-    k3 = dyn.f(z + h / 2 * k2, u)
-    k4 = dyn.f(z + h * k3, u)
-    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    """The library's RK4 step of ``f(z, u, d=0)`` (control held), what the certification
+    rollouts and the backup loss integrate with."""
+    return params.dynamics().rk4_step(z, u, None, params.timestep)
 
 
 def mujoco_step(model: mujoco.MjModel, z: np.ndarray, u: np.ndarray) -> np.ndarray:

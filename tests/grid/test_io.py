@@ -198,6 +198,20 @@ def test_solve_cached_solves_once(tmp_path, monkeypatch):
     p1.write_bytes(p1.read_bytes()[:100])
     v5, _, cached5 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
     assert not cached5 and len(calls) == 3 and torch.equal(v5.values, v1.values)
+    assert v5.metadata["numerics_version"] == gio.NUMERICS_VERSION
+    # an entry solved by other numerics (an older solver) is solved again, not served
+    old = torch.load(p1, weights_only=True)
+    old["numerics_version"] = gio.NUMERICS_VERSION - 1
+    torch.save(old, p1)
+    assert load(p1).metadata["numerics_version"] == gio.NUMERICS_VERSION - 1
+    _, _, cached6 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    assert not cached6 and len(calls) == 4
+    del old["numerics_version"]  # files from before the field existed count as unknown numerics
+    torch.save(old, p1)
+    _, _, cached7 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    assert not cached7 and len(calls) == 5
+    _, _, cached8 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    assert cached8 and len(calls) == 5
 
 
 def test_config_hash_depends_on_what_matters():

@@ -114,10 +114,14 @@ def _interrupt_at(k):
     return callback
 
 
-@pytest.mark.parametrize("boundary", ["construction", "loss"])
-def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, boundary):
+@pytest.mark.parametrize(
+    "boundary, kind", [("construction", "residual"), ("loss", "residual"), ("loss", "backup")]
+)
+def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, boundary, kind):
     overrides = [
         f"neural.model.boundary={boundary}",
+        f"neural.loss.kind={kind}",
+        "neural.loss.target_every=5",  # backup: the target network must be checkpointed too
         "neural.loss.adaptive_every=3",
         "neural.sampling.near_failure_share=0.3",
         "neural.sampling.near_target_share=0.2",
@@ -148,8 +152,13 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, bound
         assert torch.equal(a, b), k
     assert res_again["last"] == res_full["last"]
     assert torch.equal(full.generator.get_state(), again.generator.get_state())
-    if boundary == "loss":
+    if boundary == "loss" and kind == "residual":
         assert full.adaptive.weight == again.adaptive.weight != cfg.loss.boundary_weight
+    if kind == "backup":
+        for a, b in zip(
+            full.target.state_dict().values(), again.target.state_dict().values(), strict=True
+        ):
+            assert torch.equal(a, b)
     # the final file is a plain network; the checkpoint also loads as a value
     a = NeuralValue.load(tmp_path / "full" / "value.pt", problem=pcfg)
     b = NeuralValue.load(tmp_path / "part" / CHECKPOINT)

@@ -18,6 +18,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from neural_helpers import CONF, TINY
+from omegaconf import OmegaConf
 from reference import load_experiment
 
 from deepra.neural.value import CheckpointError, NeuralValue
@@ -32,6 +33,12 @@ DI = [
     "neural.train.progress=false",
     "neural.train.threads=1",  # a small network gains nothing from more, and a busy CPU loses
 ]
+
+
+def out_problem(overrides):
+    return OmegaConf.to_container(
+        _compose("evaluate_value", [overrides[0], overrides[2], "value=x"]).problem
+    )
 
 
 def _compose(name, overrides):
@@ -70,6 +77,23 @@ def test_double_integrator_trains_to_iou_095_on_cpu(trained):
     assert json.loads((run / "summary.json").read_text())["iterations"] == 6000
 
 
+def test_double_integrator_backup_loss_trains_to_iou_095(tmp_path):
+    """The dynamic-programming loss (loss.kind=backup) on the same recipe and budget."""
+    cfg = _compose(
+        "train_value",
+        [*DI, f"cache_dir={tmp_path / 'cache'}", "neural.loss.kind=backup",
+         "neural.train.eval_every=0", "neural.train.image_every=0"],
+    )  # fmt: skip
+    summary = load_experiment("train_value").run(cfg, tmp_path / "run")
+    ms = summary["metrics_mean"]["states"]
+    print(
+        f"\nDI neural, backup loss: IoU {ms['iou']:.4f}, false-safe {100 * ms['false_safe']:.2f} %"
+    )
+    assert summary["train_seconds"] < 120
+    assert ms["iou"] >= 0.95 and ms["false_safe"] < 0.01
+    assert "loss/backup" in summary["last"]
+
+
 def test_tensorboard_has_scalars_and_images(trained):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -91,10 +115,23 @@ def test_evaluate_value_on_the_trained_network(trained, tmp_path):
     app = load_experiment("evaluate_value")
     value = base / "run" / "value.pt"
     over = [DI[0], DI[2], f"value={value}", "truth.source=file", f"truth.path={summary['truth']}"]
-    out = app.run(_compose("evaluate_value", [*over, "eval.states=5000"]), tmp_path / "ev")
+    cert = ["certify.n_calibrate=400", "certify.n_verify=600", "certify.n_volume=20000"]
+    out = app.run(_compose("evaluate_value", [*over, "eval.states=5000", *cert]), tmp_path / "ev")
     assert out["metrics_mean"]["states"]["iou"] >= 0.95
     assert (tmp_path / "ev" / "metrics.json").is_file()
-    shifted = app.run(_compose("evaluate_value", [*over, "delta=0.1"]), tmp_path / "ev2")
+    c = out["certificate"]
+    # a good network needs only a small correction, keeps most of the true safe set, and its
+    # certified set {V >= delta} has few violations in fresh rollouts (measured: 4 of 600)
+    assert 0.0 <= c["delta"] < 0.1
+    assert c["verify_violations"] <= 6 and c["eps"] < 0.03
+    assert c["true_safe_kept"] > 0.8 and c["false_safe"] < 0.005
+    certified = NeuralValue.load(c["value"], problem=out_problem(DI))
+    assert certified.delta == c["delta"]
+    assert c["metrics_mean"]["states"]["false_safe"] <= out["metrics_mean"]["states"]["false_safe"]
+    shifted = app.run(
+        _compose("evaluate_value", [*over, "delta=0.1", "certify.enabled=false"]), tmp_path / "ev2"
+    )
+    assert "certificate" not in shifted
     assert shifted["delta"] == 0.1
     assert (
         shifted["metrics_mean"]["states"]["false_safe"]
