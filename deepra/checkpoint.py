@@ -1,9 +1,13 @@
-"""Atomic file writes for artifacts and checkpoints (grid values, networks, agents)."""
+"""Atomic file writes for artifacts and checkpoints (grid values, networks, agents), and the
+signal handling that lets a long loop checkpoint before it stops."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -27,3 +31,29 @@ def atomic_torch_save(payload: Any, path: str | os.PathLike) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+@contextlib.contextmanager
+def stop_on_signals(flag: dict[str, Any]) -> Iterator[None]:
+    """While inside, SIGINT/SIGTERM set ``flag["stop"] = True`` and ``flag["signal"]`` (its
+    name), so the loop can finish its step, checkpoint and return; a second signal aborts at
+    once (``KeyboardInterrupt``). Outside the main thread signals cannot be caught, and
+    nothing is installed."""
+
+    def handler(signum: int, frame: Any) -> None:
+        if flag.get("stop"):
+            raise KeyboardInterrupt
+        flag["stop"] = True
+        flag["signal"] = signal.Signals(signum).name
+
+    old = {}
+    try:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, handler)
+    except ValueError:  # not the main thread
+        pass
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)

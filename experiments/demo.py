@@ -34,7 +34,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from deepra.config import check_keys, problem_config
+from deepra.config import check_keys, original_cwd, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import SafetyFilter, SafetyFilterWrapper
 from deepra.filter.rollouts import POLICIES, make_policy
@@ -92,14 +92,6 @@ TABLE_HEAD = [
     "interventions",
     "fallbacks",
 ]
-
-
-def original_cwd() -> Path:
-    """Where the command was started (Hydra's original cwd when run as a Hydra app)."""
-    try:
-        return Path(hydra.utils.get_original_cwd())
-    except ValueError:  # HydraConfig not set: called directly, e.g. from a test
-        return Path.cwd()
 
 
 def _log(msg: str) -> None:

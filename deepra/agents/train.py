@@ -26,29 +26,25 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 import torch
 
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
-from deepra.checkpoint import atomic_torch_save
+from deepra.checkpoint import atomic_torch_save, stop_on_signals
 from deepra.config import check_keys, load_value, problem_config
-from deepra.envs.cartpole_env import _BAD, CartpoleSwingupEnv
+from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
 from deepra.problem import problem_from_config
 from deepra.sets import Box
@@ -210,30 +206,6 @@ def _truncate_csv(path: Path, keep: Callable[[dict], bool]) -> None:
     os.replace(tmp, path)
 
 
-@contextlib.contextmanager
-def _stop_on_signals(request: Callable[[int], None]) -> Iterator[None]:
-    """SIGINT/SIGTERM ask the loop to stop after the current step (a second one aborts)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield  # signal handlers can only be set from the main thread
-        return
-    old: dict[int, Any] = {}
-    seen: list[int] = []
-
-    def handler(signum: int, frame: Any) -> None:
-        if seen:  # second signal: stop now, without a checkpoint
-            raise KeyboardInterrupt
-        seen.append(signum)
-        request(signum)
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        old[s] = signal.signal(s, handler)
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 # --- the trainer --------------------------------------------------------------------------------
 class Trainer:
     """One training run; ``Trainer(cfg, output_dir).run()``. ``cfg`` is plain data."""
@@ -317,15 +289,13 @@ class Trainer:
         self.ep = EpisodeStats()
         self.obs: np.ndarray | None = None
         self.wall_before = 0.0  # seconds spent in earlier (interrupted) parts of this run
-        self.stop_signal: int | None = None
+        self.stop_signal: str | None = None  # the signal that stopped the last run(), if any
         self.resumed = False
 
     # --- checkpoints ----------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        env = self.env
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        sim = np.empty(mujoco.mj_stateSize(env.model, spec))
-        mujoco.mj_getState(env.model, env.data, sim, spec)
+        env_state = self.env.get_state()
+        env_state["mujoco"] = torch.from_numpy(env_state["mujoco"])
         return {
             "format": CHECKPOINT_FORMAT,
             "format_version": CHECKPOINT_VERSION,
@@ -342,15 +312,7 @@ class Trainer:
                 "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
                 "actions": self.rng.bit_generator.state,
             },
-            # The env's internals: MuJoCo's full integration state and the episode counters.
-            "env": {
-                "mujoco": torch.from_numpy(sim),
-                "steps": env._steps,
-                "reward_10s": env._reward_10s,
-                "z": list(env._z),
-                "forced_resets": env.forced_resets,
-                "np_random": env.np_random.bit_generator.state,
-            },
+            "env": env_state,  # MuJoCo's full integration state and the episode counters
         }
 
     def save_checkpoint(self) -> Path:
@@ -384,16 +346,9 @@ class Trainer:
             torch.cuda.set_rng_state_all(state["rng"]["cuda"])
         self.rng.bit_generator.state = state["rng"]["actions"]
 
-        env, es = self.env, state["env"]
-        if env._z is None:
-            env.reset()  # allocates the episode state; everything is overwritten below
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        mujoco.mj_setState(env.model, env.data, es["mujoco"].numpy(), spec)
-        mujoco.mj_forward(env.model, env.data)
-        env._steps, env._reward_10s = int(es["steps"]), float(es["reward_10s"])
-        env._z, env.forced_resets = tuple(es["z"]), int(es["forced_resets"])
-        env._bad = sum(env.data.warning[w].number for w in _BAD)  # as reset() counts them
-        env.np_random.bit_generator.state = es["np_random"]
+        es = dict(state["env"])
+        es["mujoco"] = es["mujoco"].numpy()
+        self.env.set_state(es)
 
         self.step, self.episode = int(state["step"]), int(state["episode"])
         self.ep = EpisodeStats(**state["episode_stats"])
@@ -565,12 +520,10 @@ class Trainer:
         self._t0 = time.perf_counter()
         start_step = self.step
 
-        def request_stop(signum: int) -> None:
-            self.stop_signal = signum
-
+        flag: dict[str, Any] = {}
         try:
-            with _stop_on_signals(request_stop):
-                while self.step < self.total_steps and self.stop_signal is None:
+            with stop_on_signals(flag):
+                while self.step < self.total_steps and not flag.get("stop"):
                     self.train_step()
                     if self.bar is not None:
                         self.bar.update(1)
@@ -579,6 +532,7 @@ class Trainer:
                         self.writer.flush()
                     if callback is not None:
                         callback(self)
+                self.stop_signal = flag.get("signal")
                 if self.step % self.checkpoint_every != 0 or self.stop_signal is not None:
                     self.save_checkpoint()
         finally:
@@ -602,9 +556,7 @@ class Trainer:
             "steps": self.step,
             "total_steps": self.total_steps,
             "finished": done,
-            "interrupted": None
-            if self.stop_signal is None
-            else signal.Signals(self.stop_signal).name,
+            "interrupted": self.stop_signal,
             "episodes": len(rows),
             "unsafe_episodes": unsafe,
             "pct_unsafe": 100.0 * unsafe / len(rows) if rows else math.nan,

@@ -188,6 +188,46 @@ class CartpoleSwingupEnv(gym.Env):
         """Seconds left until the episode's deadline (``tau = -t``)."""
         return (self.episode_steps - self._steps) * self.dt
 
+    # --- snapshots (checkpoints of training runs) -------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue this episode exactly: MuJoCo's full integration
+        state, the episode counters and the env's random generator (plain, picklable data)."""
+        if self._z is None:
+            raise RuntimeError("call reset() before taking a snapshot")
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        sim = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, sim, spec)
+        return {
+            "mujoco": sim,
+            "steps": self._steps,
+            "reward_10s": self._reward_10s,
+            "z": list(self._z),
+            "forced_resets": self.forced_resets,
+            "np_random": self.np_random.bit_generator.state,
+        }
+
+    def set_state(self, snap: Mapping[str, Any]) -> None:
+        """Continue from a :meth:`get_state` snapshot (the next step is the one that
+        followed it)."""
+        try:
+            sim = np.asarray(snap["mujoco"], dtype=np.float64)
+            steps, reward_10s = int(snap["steps"]), float(snap["reward_10s"])
+            z = self.check_state(snap["z"])
+            forced, rng = int(snap["forced_resets"]), snap["np_random"]
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"not a cartpole env snapshot: {e!r}") from None
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        if sim.shape != (mujoco.mj_stateSize(self.model, spec),):
+            raise ValueError(f"env snapshot has a MuJoCo state of shape {sim.shape}")
+        if self._z is None:
+            self.reset()  # allocates the episode state; everything is overwritten below
+        mujoco.mj_setState(self.model, self.data, sim, spec)
+        mujoco.mj_forward(self.model, self.data)
+        self._steps, self._reward_10s, self._z = steps, reward_10s, z
+        self.forced_resets = forced
+        self._bad = sum(self.data.warning[w].number for w in _BAD)  # as reset() counts them
+        self.np_random.bit_generator.state = rng
+
     # --- gymnasium API ----------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

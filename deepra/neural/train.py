@@ -23,12 +23,10 @@ SIGTERM arrives (the loop finishes its iteration, saves and returns).
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import math
-import signal
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +34,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from deepra.checkpoint import stop_on_signals
 from deepra.neural.loss import (
     AdaptiveWeight,
     LossConfig,
@@ -329,29 +328,6 @@ class Sampler:
             idx = torch.linspace(0, c.batch_size - 1, n_term, device=x.device).round().long()
             tau[idx] = 0.0
         return x, tau
-
-
-@contextlib.contextmanager
-def stop_on_signals(flag: dict[str, bool]) -> Iterator[None]:
-    """SIGINT/SIGTERM set ``flag['stop']`` so the loop can checkpoint; a second one aborts."""
-
-    def handler(signum: int, frame: Any) -> None:
-        if flag.get("stop"):
-            raise KeyboardInterrupt
-        flag["stop"] = True
-        flag["signal"] = signal.Signals(signum).name
-
-    old = {}
-    try:
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, handler)
-    except ValueError:  # not the main thread: signals cannot be caught here
-        pass
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 class Trainer:

@@ -319,3 +319,28 @@ def test_avoid_only_problem_needs_the_hanging_start() -> None:
     e = CartpoleSwingupEnv(problem=cfg, start="hanging")
     _, info = e.reset(seed=0)
     assert not info["in_target"] and info["l"] == -math.inf and not info["unsafe"]
+
+
+def test_snapshot_continues_the_episode_exactly(env: CartpoleSwingupEnv) -> None:
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(60, 1)).astype(np.float32)
+    for a in actions[:25]:
+        env.step(a)
+    snap = env.get_state()
+    ahead = [env.step(a) for a in actions[25:]]
+    other = CartpoleSwingupEnv()
+    other.set_state(snap)  # a fresh env, never reset
+    assert other.time_to_go == pytest.approx(env.episode_steps * env.dt - 25 * env.dt)
+    again = [other.step(a) for a in actions[25:]]
+    for (o1, r1, *_, i1), (o2, r2, *_, i2) in zip(ahead, again, strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and i1["reward_first_10s"] == i2["reward_first_10s"]
+    # the env's own random stream continues too: the next fresh start is the same
+    assert np.array_equal(env.reset()[0], other.reset()[0])
+    with pytest.raises(ValueError, match="snapshot"):
+        other.set_state({"steps": 1})
+    with pytest.raises(ValueError, match="MuJoCo state of shape"):
+        other.set_state(dict(snap, mujoco=np.zeros(3)))
+    with pytest.raises(RuntimeError, match="reset"):
+        CartpoleSwingupEnv().get_state()
