@@ -43,7 +43,18 @@ def check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
         raise ValueError(f"unknown key(s) {sorted(unknown)} in {where}; known: {sorted(known)}")
 
 
+# The top-level keys of conf/solve_grid.yaml, which every app that solves or loads a grid
+# value takes in through its defaults list.
+SOLVE_GRID_KEYS = frozenset({"problem", "solver", "n_times", "cache_dir", "progress", "figure"})
+
 VALUE_SOURCES = ("grid", "neural")
+
+
+def run_app(run: Any, cfg: Any) -> Any:
+    """Inside a ``@hydra.main`` function: ``run(cfg, <Hydra's run dir>, <original cwd>)``."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
 
 
 def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any, str]:

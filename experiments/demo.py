@@ -34,24 +34,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from deepra.config import check_keys, original_cwd, problem_config
+from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, problem_config, run_app
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import SafetyFilter, SafetyFilterWrapper
 from deepra.filter.rollouts import POLICIES, make_policy
 from deepra.grid.io import solve_from_config
 from deepra.problem import ReachAvoidProblem, problem_from_config
 
-TOP = {
-    "problem",
-    "solver",
-    "n_times",
-    "cache_dir",
-    "progress",
-    "figure",
-    "env",
-    "filter",
-    "demo",
-}
+TOP = SOLVE_GRID_KEYS | {"env", "filter", "demo"}
 FILTER = {"alpha", "margin", "margin_band", "solver"}
 DEMO = {"episodes", "policy", "seed", "threads", "plot_value", "gif"}
 GIF = {"enabled", "every", "width", "height"}
@@ -379,9 +369,7 @@ def run(
 
 @hydra.main(config_path="../conf", config_name="demo", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    run_app(run, cfg)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, original_cwd, resolve_path
+from deepra.config import check_keys, original_cwd, resolve_path, run_app
 from deepra.neural.certify import certify
 from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
 from deepra.neural.value import NeuralValue
@@ -173,9 +173,7 @@ def run_certification(
 
 @hydra.main(config_path="../conf", config_name="evaluate_value", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    run_app(run, cfg)
 
 
 if __name__ == "__main__":

@@ -25,25 +25,14 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, load_value, original_cwd
+from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, original_cwd, run_app
 from deepra.filter import SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
 from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
-TOP = {
-    "problem",
-    "solver",
-    "n_times",
-    "cache_dir",
-    "progress",
-    "figure",
-    "filter",
-    "rollouts",
-    "results_dir",
-    "value",
-}
+TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
 FILTER = {"alpha", "margin", "margin_band", "value_shift", "solver"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
@@ -274,9 +263,7 @@ def run(
 
 @hydra.main(config_path="../conf", config_name="filter_rollouts", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    run_app(run, cfg)
 
 
 if __name__ == "__main__":

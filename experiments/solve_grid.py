@@ -25,14 +25,14 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, original_cwd, resolve_path
+from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, resolve_path, run_app
 from deepra.grid.grid import Grid
 from deepra.grid.io import solve_cached
 from deepra.grid.solver import SolverSettings
 from deepra.plotting import plot_zero_level_sets
 from deepra.problem import problem_from_config
 
-TOP_LEVEL_KEYS = {"problem", "solver", "n_times", "cache_dir", "progress", "figure"}
+TOP_LEVEL_KEYS = SOLVE_GRID_KEYS
 FIGURE_KEYS = {"dims", "fixed", "slice_times", "resolution", "bounds"}
 
 
@@ -148,9 +148,7 @@ def _bounds(cfg: Any) -> list[list[float]] | None:
 
 @hydra.main(config_path="../conf", config_name="solve_grid", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    run_app(run, cfg)
 
 
 if __name__ == "__main__":

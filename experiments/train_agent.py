@@ -25,7 +25,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.agents.train import Trainer, train
-from deepra.config import original_cwd
+from deepra.config import original_cwd, run_app
 
 
 def run(
@@ -43,9 +43,7 @@ def run(
 
 @hydra.main(config_path="../conf", config_name="train_agent", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    run_app(run, cfg)
 
 
 if __name__ == "__main__":

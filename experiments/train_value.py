@@ -25,7 +25,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import check_keys, original_cwd, resolve_path
+from deepra.config import check_keys, original_cwd, resolve_path, run_app
 from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
 from deepra.neural.train import CHECKPOINT, NeuralConfig, Trainer
 from deepra.problem import problem_from_config
@@ -139,9 +139,7 @@ def run(
 
 @hydra.main(config_path="../conf", config_name="train_value", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    summary = run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    summary = run_app(run, cfg)
     if summary["interrupted"]:
         sys.exit(130)
 

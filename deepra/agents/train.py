@@ -43,7 +43,7 @@ import torch
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save, stop_on_signals
-from deepra.config import check_keys, load_value, problem_config
+from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
 from deepra.problem import problem_from_config
@@ -52,21 +52,7 @@ from deepra.sets import Box
 CHECKPOINT_FORMAT = "deepra.sac_checkpoint"
 CHECKPOINT_VERSION = 1
 
-TOP = {
-    "problem",
-    "solver",
-    "n_times",
-    "cache_dir",
-    "progress",
-    "figure",  # from solve_grid.yaml; unused here
-    "env",
-    "method",
-    "value",
-    "filter",
-    "agent",
-    "train",
-    "resume",
-}
+TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
 METHOD = {"name", "filter"}
 VALUE = {"source", "path", "delta"}
 FILTER = {"alpha", "margin", "solver"}
