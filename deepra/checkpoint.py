@@ -33,6 +33,28 @@ def atomic_torch_save(payload: Any, path: str | os.PathLike) -> Path:
     return path
 
 
+def read_payload(
+    path: str | os.PathLike, fmt: str, version: int, what: str, error: type[Exception]
+) -> dict[str, Any]:
+    """A deepra file's dict payload (tensors and plain data only, ``weights_only``), with its
+    ``format`` and ``format_version`` checked; every problem is an ``error`` naming the file
+    and ``what`` it should have been."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"no {what} at {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
+        raise error(f"{path} is not a readable {what} (truncated or corrupt?): {e}") from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        raise error(f"{path} is not a deepra {what}")
+    if payload.get("format_version") != version:
+        raise error(
+            f"{path} has format version {payload.get('format_version')}, expected {version}"
+        )
+    return payload
+
+
 @contextlib.contextmanager
 def stop_on_signals(flag: dict[str, Any]) -> Iterator[None]:
     """While inside, SIGINT/SIGTERM set ``flag["stop"] = True`` and ``flag["signal"]`` (its

@@ -24,7 +24,7 @@ from typing import Any
 import torch
 
 import deepra
-from deepra.checkpoint import atomic_torch_save
+from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.grid.grid import Axis, Grid
 from deepra.grid.solver import NUMERICS_VERSION, SolverSettings, solve
 from deepra.grid.value import GridValue
@@ -90,20 +90,7 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
 def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None) -> GridValue:
     """Load an artifact; with ``expect_problem``, refuse one solved for another problem."""
     path = Path(path)
-    if not path.is_file():
-        raise ArtifactError(f"no grid-value file at {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
-        raise ArtifactError(
-            f"{path} is not a readable grid-value file (truncated or corrupt?): {e}"
-        ) from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise ArtifactError(f"{path} is not a deepra grid-value file")
-    if payload.get("format_version") != FORMAT_VERSION:
-        raise ArtifactError(
-            f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}"
-        )
+    payload = read_payload(path, FORMAT, FORMAT_VERSION, "grid-value file", ArtifactError)
     try:
         values = payload["values"]
         grid = Grid(tuple(Axis(**a) for a in payload["grid"]["axes"]))

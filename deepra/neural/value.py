@@ -20,7 +20,7 @@ import torch
 from torch import Tensor
 
 import deepra
-from deepra.checkpoint import atomic_torch_save
+from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.grid.grid import Grid
 from deepra.neural.loss import derivatives
 from deepra.neural.model import ModelConfig, ValueNetwork
@@ -123,20 +123,7 @@ def save_network(
 def read_network_file(path: str | os.PathLike) -> dict[str, Any]:
     """The checked payload of a network file; a clear ``CheckpointError`` otherwise."""
     path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"no network file at {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
-        raise CheckpointError(
-            f"{path} is not a readable network file (truncated or corrupt?): {e}"
-        ) from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a deepra network file")
-    if payload.get("format_version") != FORMAT_VERSION:
-        raise CheckpointError(
-            f"{path} has format version {payload.get('format_version')}, expected {FORMAT_VERSION}"
-        )
+    payload = read_payload(path, FORMAT, FORMAT_VERSION, "network file", CheckpointError)
     try:
         state = payload["state_dict"]
         ok = _digest(state) == payload["sha256"]
