@@ -42,7 +42,7 @@ import torch
 
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
-from deepra.checkpoint import atomic_torch_save, stop_on_signals
+from deepra.checkpoint import atomic_torch_save, read_payload, stop_on_signals
 from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import SafetyFilter
@@ -306,14 +306,9 @@ class Trainer:
         return self.checkpoint_path
 
     def load_checkpoint(self, path: Path) -> None:
-        try:
-            state = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
-            raise ValueError(f"{path} is not a readable checkpoint: {e}") from None
-        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a deepra SAC checkpoint")
-        if state.get("format_version") != CHECKPOINT_VERSION:
-            raise ValueError(f"{path} has checkpoint format {state.get('format_version')}")
+        state = read_payload(
+            path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "SAC checkpoint", ValueError
+        )
         diff = [d for d in _differences(state["config"], self.cfg) if d not in RESUMABLE]
         if diff:
             raise ValueError(

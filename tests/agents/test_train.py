@@ -139,6 +139,11 @@ def test_resume_refuses_a_changed_config_and_fresh_refuses_an_old_checkpoint(gri
     longer = {**cfg, "resume": True, "train": {**cfg["train"], "total_steps": 150}}
     assert train(longer, tmp_path)["steps"] == 150
     assert len(_rows(tmp_path / "episodes.csv")) == 1
+    # a truncated checkpoint is named as such, not a traceback from inside torch
+    ckpt = tmp_path / "checkpoint.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[:1000])
+    with pytest.raises(ValueError, match="not a readable SAC checkpoint"):
+        train(longer, tmp_path)
 
 
 def test_no_reset_method_chains_episodes(grid_cache, tmp_path):
