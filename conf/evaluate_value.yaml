@@ -48,6 +48,7 @@ figure:
 # Clopper-Pearson bound on the violation rate there. Writes value_certified.pt (V - delta).
 certify:
   enabled: true
+  criterion: reach_avoid # what a violation is: reach_avoid (failed or missed) | safety (failed)
   n_calibrate: 2000      # rollouts from V >= 0 that pick delta (also the rollout check)
   n_verify: 3000         # fresh rollouts from V >= delta; 0 violations: eps <= 0.23 % at beta 1e-3
   beta: 1.0e-3           # the bound holds with confidence 1 - beta

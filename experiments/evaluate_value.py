@@ -52,6 +52,7 @@ CERTIFY = {
     "seed",
     "n_volume",
     "save",
+    "criterion",
 }
 
 
@@ -121,8 +122,8 @@ def run(
         print(
             f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "
             f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts\n"
-            f"[evaluate_value] certified delta {c['delta']:.4g}: {c['verify_violations']} "
-            f"violations in {c['n_verify']} fresh rollouts from V >= delta, so the violation "
+            f"[evaluate_value] certified delta {c['delta']:.4g} ({c['criterion']}): "
+            f"{c['verify_violations']} violations in {c['n_verify']} fresh rollouts from V >= delta, so the violation "
             f"rate there is <= {100 * c['eps']:.3g} % with confidence {1 - c['beta']:g}; "
             f"V >= delta keeps {100 * c['true_safe_kept']:.1f} % of the true safe set "
             f"(false-safe {100 * c['false_safe']:.3f} % of all states)"
@@ -159,6 +160,7 @@ def run_certification(
         seed=int(ccfg["seed"]),
         truth=truth,
         n_volume=int(ccfg["n_volume"]),
+        criterion=ccfg.get("criterion", "reach_avoid"),
     )
     out = cert.to_dict()
     out["seconds"] = time.perf_counter() - t0

@@ -14,14 +14,17 @@ the control period, zero-order hold; the cartpole model matches MuJoCo's step to
 :func:`certify` then works in two stages on independent samples:
 
 1. *calibrate*: ``n_calibrate`` states ``(x, t0)`` uniform among those with ``V >= 0``;
-   ``delta`` is the largest learned value of a rollout that failed or missed (0 if none), so
-   no calibration sample above ``delta`` violates;
+   ``delta`` is the largest learned value of a rollout that violated (0 if none), so no
+   calibration sample above ``delta`` violates;
 2. *verify*: ``n_verify`` fresh states uniform in ``{V >= delta}``; with ``k`` violations
    among them, the violation probability ``eps`` of a state drawn from that set satisfies
    ``P(eps > eps_hat) <= beta`` for the one-sided Clopper-Pearson bound ``eps_hat``
    (for ``k = 0``: ``(1 - eps_hat)^N = beta``).
 
 ``delta`` is chosen on data the bound never sees, so the bound is a plain binomial one.
+A violation is the reach-avoid promise broken (``criterion="reach_avoid"``: failed or missed
+the target) or only the safety part (``"safety"``: entered the failure set), which is what a
+safety filter running on ``V - delta`` relies on; the deadline misses are reported either way.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from deepra.problem import Mode, ReachAvoidProblem
 from deepra.value import ValueFunction
 
 DISTURBANCES = ("worst", "zero", "random")
+CRITERIA = ("reach_avoid", "safety")
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,14 @@ class Outcomes:
 
     @property
     def violated(self) -> Tensor:
+        """Failed or missed the target (the reach-avoid promise broken)."""
         return self.cost < 0
+
+    def violations(self, criterion: str) -> Tensor:
+        """``reach_avoid``: :attr:`violated`; ``safety``: only entering the failure set."""
+        if criterion not in CRITERIA:
+            raise ValueError(f"unknown criterion {criterion!r}; expected one of {CRITERIA}")
+        return self.violated if criterion == "reach_avoid" else self.failed
 
 
 def simulate_optimal(
@@ -188,6 +199,7 @@ class Certificate:
     times: list[float]
     dt: float
     disturbance: str
+    criterion: str
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -208,13 +220,18 @@ def certify(
     truth: ValueFunction | None = None,
     n_volume: int = 100_000,
     max_draws: int = 20_000_000,
+    criterion: str = "reach_avoid",
 ) -> Certificate:
     """Pick ``delta`` and bound the violation probability in ``{V >= delta}`` (module doc).
 
     Start states are uniform in the box ``lo``/``hi``; start times uniform over ``times``
     (default: every ``dt`` step of ``[-T, 0]`` for the value's horizon ``T``). ``truth`` (e.g.
-    the grid value) adds how much of the true safe set ``{V >= delta}`` keeps.
+    the grid value) adds how much of the true safe set ``{V >= delta}`` keeps. ``criterion``:
+    what counts as a violation, ``reach_avoid`` (failed or missed the target) or ``safety``
+    (entered the failure set; the guarantee a safety filter needs from the value).
     """
+    if criterion not in CRITERIA:
+        raise ValueError(f"unknown criterion {criterion!r}; expected one of {CRITERIA}")
     if times is None:
         k = int(round(problem.horizon / dt))
         times = [-i * dt for i in range(k + 1)]
@@ -224,12 +241,12 @@ def certify(
     gen = torch.Generator().manual_seed(int(seed))
     x, t, v = sample_superlevel(value, lo, hi, n_calibrate, 0.0, times, gen, max_draws=max_draws)
     out = simulate_optimal(value, problem, x, t, dt, disturbance, seed)
-    bad = out.violated
+    bad = out.violations(criterion)
     delta = math.nextafter(float(v[bad].max()), math.inf) if bool(bad.any()) else 0.0
 
     xv, tv, _ = sample_superlevel(value, lo, hi, n_verify, delta, times, gen, max_draws=max_draws)
     ver = simulate_optimal(value, problem, xv, tv, dt, disturbance, seed + 1)
-    k_bad = int(ver.violated.sum())
+    k_bad = int(ver.violations(criterion).sum())
 
     lo_t, hi_t = torch.as_tensor(lo, dtype=torch.float64), torch.as_tensor(hi, dtype=torch.float64)
     xs = lo_t + (hi_t - lo_t) * torch.rand(n_volume, len(lo), generator=gen, dtype=torch.float64)
@@ -263,4 +280,5 @@ def certify(
         times=times if len(times) <= 16 else [times[0], times[-1]],
         dt=float(dt),
         disturbance=disturbance,
+        criterion=criterion,
     )

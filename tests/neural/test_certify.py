@@ -131,3 +131,18 @@ def test_certify_refuses_bad_times_and_an_empty_set(di):
             max_draws=300_000,
         )
     assert math.isfinite(violation_bound(0, 10, 0.5))
+
+
+def test_safety_criterion_counts_only_failures(di, one_thread):
+    problem, gv = di
+    optimistic = ShiftedValue(gv, -0.3)
+    kw = dict(times=[-2.0, -1.0], n_calibrate=800, n_verify=500, truth=gv, n_volume=5000)
+    both = certify(optimistic, problem, LO, HI, **kw)
+    safety = certify(optimistic, problem, LO, HI, criterion="safety", **kw)
+    assert safety.criterion == "safety" and both.criterion == "reach_avoid"
+    # failures are a subset of violations, so the safety level is never higher
+    assert safety.delta <= both.delta
+    assert safety.calibration_violations == safety.calibration_failures
+    assert both.calibration_violations == both.calibration_failures + both.calibration_misses
+    with pytest.raises(ValueError, match="criterion"):
+        certify(gv, problem, LO, HI, [-1.0], criterion="comfort")
