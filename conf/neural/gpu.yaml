@@ -14,6 +14,7 @@ model:
   boundary: construction    # construction: V = w min(l, g) + tau NN | loss: DeepReach's boundary loss
   terminal_decay: null      # construction: w = exp(-tau / (terminal_decay horizon)); null: w = 1
   output_scale: 1.0
+  value_cap: null           # V <- min(V, cap), an exact bound (tube/set: sup l, e.g. 0.1 on the cartpole)
   squash: null              # c: learn c tanh(V / c) (same zero set, values within +-c); null: V itself
 loss:
   kind: residual            # residual: the VI residual (DeepReach) | backup: one-step dynamic programming

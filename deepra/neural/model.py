@@ -69,6 +69,7 @@ class ModelConfig:
     terminal_decay: float | None  # construction: w = exp(-tau / (decay T)); null: w = 1
     output_scale: float  # s in V = w V0 + tau s NN (or V = s NN)
     squash: float | None = None  # c: learn V for l, g mapped through c tanh(. / c); null: raw
+    value_cap: float | None = None  # V <- min(V, cap): an exact bound (tube/set: sup l); null: none
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.depth < 1:
@@ -90,6 +91,8 @@ class ModelConfig:
             )
         if not self.output_scale > 0:
             raise ValueError(f"model output_scale must be positive, got {self.output_scale}")
+        if self.value_cap is not None and not self.value_cap > 0:
+            raise ValueError(f"model value_cap must be positive or null, got {self.value_cap}")
         if self.squash is not None and not self.squash > 0:
             raise ValueError(f"model squash must be positive or null, got {self.squash}")
 
@@ -217,6 +220,14 @@ class ValueNetwork(nn.Module):
         """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only (in ``x``'s dtype), squashed."""
         return squash(self.problem.terminal_value(x), self.config.squash)
 
+    @property
+    def cap(self) -> float | None:
+        """The upper bound on ``V`` (squashed like the values), or None."""
+        c = self.config.value_cap
+        if c is None or self.config.squash is None:
+            return c
+        return self.config.squash * math.tanh(c / self.config.squash)
+
     def forward(self, x: Tensor, tau: Tensor) -> Tensor:
         out = self.config.output_scale * self.net(self.encode(x, tau)).to(x.dtype)
         if self.config.boundary == "construction":
@@ -224,5 +235,9 @@ class ValueNetwork(nn.Module):
             v0 = self.terminal(x)
             if self.config.terminal_decay is not None:
                 v0 = v0 * torch.exp(-tau / (self.config.terminal_decay * self.horizon))
-            return v0 + tau * out
+            out = v0 + tau * out
+        if self.cap is not None:
+            # a tube or set value never exceeds sup l; without the cap the backup's max over
+            # u inflates errors upward (the maximisation bias of fitted value iteration)
+            out = torch.clamp(out, max=self.cap)
         return out

@@ -266,6 +266,9 @@ class NeuralValue(ValueFunction):
             v = w * v0 + tau * nn_v
             grad = w * g0 + tau * nn_d[:-1]
             dv_dtau = dw * v0 + nn_v + tau * nn_d[-1]
+        cap = self.model.cap
+        if cap is not None and v > cap:  # clamped: flat there, as torch's clamp
+            v, dv_dtau, grad = cap, 0.0, np.zeros_like(np.asarray(grad, dtype=np.float64))
         dvdt = -dv_dtau if inside else 0.0
         return float(v) - self.delta, float(dvdt), np.asarray(grad, dtype=np.float64)
 

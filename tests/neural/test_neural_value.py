@@ -83,6 +83,7 @@ def test_delta_shifts_only_the_value(cartpole):
         ["neural.model.input=raw"],
         ["neural.model.boundary=construction", "neural.model.terminal_decay=0.1"],
         ["neural.model.boundary=construction", "neural.model.terminal_decay=null"],
+        ["neural.model.value_cap=0.005"],  # some capped
     ],
 )
 @pytest.mark.parametrize("t", [-4.0, -10.0, -12.5, 0.0, 0.5])
@@ -100,6 +101,8 @@ def test_evaluate_one_matches_evaluate(overrides, t):
         np.testing.assert_allclose(g, ev.grad.numpy(), atol=1e-4)
         if not -10.0 <= t <= 0.0:
             assert vt == 0.0
+        if model.cap is not None:
+            assert v <= model.cap - 0.1 + 1e-12
 
 
 def test_evaluate_one_follows_weight_updates():
@@ -190,3 +193,14 @@ def test_config_differences_paths():
         "w: 3 vs '<missing>'",
         "y.z[1]: 2 vs 5",
     ]
+
+
+def test_value_cap_bounds_the_value_and_flattens_it():
+    _, model = network("cartpole", ["neural.model.value_cap=0.005"])
+    x = states(200, seed=3)
+    ev = NeuralValue(model).evaluate(x, -5.0)
+    capped = ev.value >= 0.005 - 1e-7
+    assert ev.value.max() <= 0.005 + 1e-7 and 0 < int(capped.sum()) < len(x)
+    assert torch.equal(ev.grad[capped], torch.zeros_like(ev.grad[capped]))
+    with pytest.raises(ValueError, match="value_cap"):
+        network("cartpole", ["neural.model.value_cap=-1"])

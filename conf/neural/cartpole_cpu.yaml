@@ -1,0 +1,29 @@
+# The CPU recipe for the paper's cartpole (problem=cartpole, 10 s): the one-step backup loss on a
+# 3 x 128 SIREN, about 35 minutes on one core of this machine (40,000 iterations of 4,000
+# points). Measured against the authors' 51^4 grid in experiments/results/neural_cartpole/
+# (README, "Neural reachability"): far from the issue's IoU 0.90, see there.
+#
+#   python experiments/train_value.py problem=cartpole neural=cartpole_cpu
+defaults:
+  - cpu
+  - _self_
+
+model:
+  width: 128
+  boundary: construction    # exact V(x, 0) = min(l, g); the backup needs no boundary loss
+  terminal_decay: 0.1       # the terminal term fades over ~1 s (0.1 x the horizon)
+  value_cap: 0.1            # sup l: the target's thinnest half-width (|xdot| <= 0.1); exact
+loss:
+  kind: backup
+  backup_dt: 0.1            # 100 backups carry the terminal condition over the 10 s horizon
+  target_every: 360         # ... one per 360 iterations: 36,000 iterations for the horizon
+sampling:
+  batch_size: 4000
+  near_target_share: 0.2
+  near_target_margin: 3.0   # the early reach sets extend a few target widths around it
+curriculum:
+  widen_iterations: 36000   # tau_max follows the backups out to the horizon
+train:
+  iterations: 40000
+  threads: 1
+  eval_every: 4000
