@@ -23,7 +23,7 @@ import deepra
 from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.grid.grid import Grid
 from deepra.neural.loss import derivatives
-from deepra.neural.model import ModelConfig, ValueNetwork
+from deepra.neural.model import ModelConfig, ValueNetwork, squash
 from deepra.problem import ReachAvoidProblem, _plain, problem_from_config
 from deepra.value import ValueEvaluation, ValueFunction
 
@@ -178,8 +178,12 @@ class NeuralValue(ValueFunction):
         delta: float = 0.0,
         metadata: Mapping[str, Any] | None = None,
         batch_size: int = 65536,
+        safety_clamp: bool = True,
     ) -> None:
         self.model = model
+        # V <= g holds for the true value of every mode (the VI's first term); a network can
+        # break it, e.g. call states inside the failure set safe, so it is imposed here
+        self.safety_clamp = bool(safety_clamp)
         self.problem = model.problem
         self.state_dim = model.state_dim
         self.horizon = model.horizon
@@ -190,7 +194,7 @@ class NeuralValue(ValueFunction):
 
     def with_delta(self, delta: float) -> NeuralValue:
         """The same network with another level offset."""
-        return NeuralValue(self.model, delta, self.metadata, self.batch_size)
+        return NeuralValue(self.model, delta, self.metadata, self.batch_size, self.safety_clamp)
 
     # --- evaluation -----------------------------------------------------------------------
     def _prepare(self, x: Tensor, t: Tensor | float) -> tuple[Tensor, Tensor, Tensor]:
@@ -211,8 +215,21 @@ class NeuralValue(ValueFunction):
                     for s in range(0, xf.shape[0], self.batch_size)
                 ]
             )
+        if self.safety_clamp:
+            out = torch.minimum(out, self._safety(xf, grad=False)[0].to(out.dtype))
         x = torch.as_tensor(x)
         return (out - self.delta).reshape(x.shape[:-1]).to(device=x.device, dtype=out.dtype)
+
+    def _safety(self, x: Tensor, grad: bool) -> tuple[Tensor, Tensor | None]:
+        """``g(x)`` (squashed like the network's values) and, with ``grad``, its gradient."""
+        if not grad:
+            with torch.no_grad():
+                return squash(self.problem.safety_function(x), self.squash), None
+        xg = x.detach().requires_grad_(True)
+        with torch.enable_grad():
+            g = squash(self.problem.safety_function(xg), self.squash)
+            (gg,) = torch.autograd.grad(g.sum(), xg)
+        return g.detach(), gg
 
     def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
         xf, tc, inside = self._prepare(x, t)
@@ -226,9 +243,15 @@ class NeuralValue(ValueFunction):
             grads.append(d.grad.detach())
         x = torch.as_tensor(x)
         batch, dev = x.shape[:-1], x.device
-        value = torch.cat(vals) - self.delta
-        dvdt = torch.where(inside, torch.cat(dts), torch.zeros_like(value))
-        grad = torch.cat(grads)
+        value, dvdt, grad = torch.cat(vals), torch.cat(dts), torch.cat(grads)
+        if self.safety_clamp:
+            g, gg = self._safety(xf, grad=True)
+            below = g.to(value.dtype) < value
+            value = torch.where(below, g.to(value.dtype), value)
+            dvdt = torch.where(below, torch.zeros_like(dvdt), dvdt)
+            grad = torch.where(below.unsqueeze(-1), gg.to(grad.dtype), grad)
+        value = value - self.delta
+        dvdt = torch.where(inside, dvdt, torch.zeros_like(value))
         return ValueEvaluation(
             value=value.reshape(batch).to(dev),
             dvdt=dvdt.reshape(batch).to(dev),
@@ -269,6 +292,10 @@ class NeuralValue(ValueFunction):
         cap = self.model.cap
         if cap is not None and v > cap:  # clamped: flat there, as torch's clamp
             v, dv_dtau, grad = cap, 0.0, np.zeros_like(np.asarray(grad, dtype=np.float64))
+        if self.safety_clamp:
+            g, gg = self._safety(torch.as_tensor(x).reshape(1, -1), grad=True)
+            if float(g) < v:
+                v, dv_dtau, grad = float(g), 0.0, gg[0].numpy()
         dvdt = -dv_dtau if inside else 0.0
         return float(v) - self.delta, float(dvdt), np.asarray(grad, dtype=np.float64)
 

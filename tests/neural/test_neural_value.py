@@ -61,7 +61,8 @@ def test_frozen_beyond_the_horizon(cartpole):
     assert torch.equal(beyond.value, at_h.value)
     assert torch.equal(beyond.grad, at_h.grad)
     assert torch.equal(beyond.dvdt, torch.zeros(100, dtype=torch.float64))
-    assert (at_h.dvdt != 0).all()
+    g = nv.problem.safety_function(x)
+    assert (at_h.dvdt[at_h.value < g] != 0).all()  # where V = g (clamped) it is g's: 0
     after = nv.evaluate(x, 0.5)  # past the deadline: the terminal value, frozen
     assert torch.equal(after.value, nv.evaluate(x, 0.0).value)
     assert torch.equal(after.dvdt, torch.zeros(100, dtype=torch.float64))
@@ -83,7 +84,7 @@ def test_delta_shifts_only_the_value(cartpole):
         ["neural.model.input=raw"],
         ["neural.model.boundary=construction", "neural.model.terminal_decay=0.1"],
         ["neural.model.boundary=construction", "neural.model.terminal_decay=null"],
-        ["neural.model.value_cap=0.005"],  # some capped
+        ["neural.model.value_cap=0.13"],  # some capped
     ],
 )
 @pytest.mark.parametrize("t", [-4.0, -10.0, -12.5, 0.0, 0.5])
@@ -107,7 +108,7 @@ def test_evaluate_one_matches_evaluate(overrides, t):
 
 def test_evaluate_one_follows_weight_updates():
     _, model = network("double_integrator", [])
-    nv = NeuralValue(model)
+    nv = NeuralValue(model, safety_clamp=False)  # the raw network: +1 would cross g = 0.9
     x = np.array([0.1, -0.2])
     before = nv.evaluate_one(x, -1.0)[0]
     with torch.no_grad():
@@ -196,11 +197,30 @@ def test_config_differences_paths():
 
 
 def test_value_cap_bounds_the_value_and_flattens_it():
-    _, model = network("cartpole", ["neural.model.value_cap=0.005"])
+    _, model = network("cartpole", ["neural.model.value_cap=0.13"])
     x = states(200, seed=3)
-    ev = NeuralValue(model).evaluate(x, -5.0)
-    capped = ev.value >= 0.005 - 1e-7
-    assert ev.value.max() <= 0.005 + 1e-7 and 0 < int(capped.sum()) < len(x)
+    ev = NeuralValue(model, safety_clamp=False).evaluate(x, -5.0)
+    capped = ev.value >= 0.13 - 1e-7
+    assert ev.value.max() <= 0.13 + 1e-7 and 0 < int(capped.sum()) < len(x)
     assert torch.equal(ev.grad[capped], torch.zeros_like(ev.grad[capped]))
     with pytest.raises(ValueError, match="value_cap"):
         network("cartpole", ["neural.model.value_cap=-1"])
+
+
+def test_safety_clamp_keeps_v_below_g():
+    problem_cfg, model = network("cartpole", ["neural.model.output_scale=50"])
+    x = states(400, seed=5)
+    g = NeuralValue(model).problem.safety_function(x)
+    on, off = NeuralValue(model), NeuralValue(model, safety_clamp=False)
+    v_on, v_off = on.value(x, -3.0), off.value(x, -3.0)
+    assert bool((v_on <= g + 1e-9).all())
+    assert bool((v_off > g).any())  # the raw network breaks V <= g somewhere
+    ev = on.evaluate(x, -3.0)
+    torch.testing.assert_close(ev.value, v_on, rtol=0, atol=1e-6)
+    clamped = v_off > g
+    # where clamped, the value and its gradient are g's (and time-independent)
+    assert bool((ev.dvdt[clamped] == 0).all())
+    i = int(torch.nonzero(clamped)[0])
+    v1, vt1, g1 = on.evaluate_one(x[i].numpy(), -3.0)
+    assert v1 == pytest.approx(float(g[i]), abs=1e-9) and vt1 == 0.0
+    np.testing.assert_allclose(g1, ev.grad[i].numpy(), atol=1e-9)
