@@ -104,9 +104,12 @@ def run(
         "figure": str(png.resolve()),
     }
     if ccfg.get("enabled"):
-        summary["certificate"] = run_certification(
-            learned, truth, problem, problem_cfg, ccfg, evaluator, output_dir
-        )
+        try:
+            summary["certificate"] = run_certification(
+                learned, truth, problem, problem_cfg, ccfg, evaluator, output_dir
+            )
+        except RuntimeError as e:  # the certified set is (nearly) empty: say so, keep the rest
+            summary["certification_failed"] = str(e)
     (output_dir / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"[evaluate_value] {learned!r} vs {truth_from}")
     for where, rows in per_time.items():
@@ -117,7 +120,16 @@ def run(
                 f"  {100 * m['false_unsafe']:9.3f} %"
             )
     print(f"[evaluate_value] figure {png}")
-    if "certificate" in summary:
+    if "certification_failed" in summary:
+        print(f"[evaluate_value] no certificate: {summary['certification_failed']}")
+    if "certificate" in summary and summary["certificate"]["note"]:
+        c = summary["certificate"]
+        print(
+            f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "
+            f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts; delta "
+            f"{c['delta']:.4g} ({c['criterion']}) leaves no certified set: {c['note']}"
+        )
+    elif "certificate" in summary:
         c = summary["certificate"]
         print(
             f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "

@@ -200,6 +200,7 @@ class Certificate:
     dt: float
     disturbance: str
     criterion: str
+    note: str = ""  # why there is no bound (eps = 1), if so
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -244,7 +245,15 @@ def certify(
     bad = out.violations(criterion)
     delta = math.nextafter(float(v[bad].max()), math.inf) if bool(bad.any()) else 0.0
 
-    xv, tv, _ = sample_superlevel(value, lo, hi, n_verify, delta, times, gen, max_draws=max_draws)
+    note = ""
+    try:
+        xv, tv, _ = sample_superlevel(
+            value, lo, hi, n_verify, delta, times, gen, max_draws=max_draws
+        )
+    except RuntimeError as e:  # nothing (or nearly) is left above delta: no bound to give
+        note = str(e)
+        xv = torch.zeros(0, len(lo), dtype=torch.float64)
+        tv = torch.zeros(0, dtype=torch.float64)
     ver = simulate_optimal(value, problem, xv, tv, dt, disturbance, seed + 1)
     k_bad = int(ver.violations(criterion).sum())
 
@@ -268,11 +277,11 @@ def certify(
         calibration_violations=int(bad.sum()),
         calibration_failures=int(out.failed.sum()),
         calibration_misses=int((~out.reached & ~out.failed).sum()),
-        n_verify=int(n_verify),
+        n_verify=len(xv),
         verify_violations=k_bad,
         verify_failures=int(ver.failed.sum()),
         verify_misses=int((~ver.reached & ~ver.failed).sum()),
-        eps=violation_bound(k_bad, int(n_verify), float(beta)),
+        eps=violation_bound(k_bad, len(xv), float(beta)) if len(xv) else 1.0,
         learned_share=float((vl >= delta).double().mean()),
         learned_share_at_zero=float((vl >= 0).double().mean()),
         true_safe_kept=kept,
@@ -281,4 +290,5 @@ def certify(
         dt=float(dt),
         disturbance=disturbance,
         criterion=criterion,
+        note=note,
     )
