@@ -35,7 +35,10 @@ value:
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5)
-  margin: 0.5                   # slack on the constraint, in V per second (conf/filter_rollouts.yaml, README)
+  # slack on the constraint, in V per second. 0.2: SAC-RACBF, seed 13, 30k steps had 0/20 unsafe
+  # episodes on both the demo and the paper grid with a last-5 10 s reward of 226 and 478 (0.5
+  # froze the agent: 1.7; 0.1 and 0 had 1 and 5 unsafe of 20 on the paper grid). README.
+  margin: 0.2
   solver: closed_form           # closed_form | cvxpy
 
 train:
