@@ -1,0 +1,53 @@
+"""Collect the cartpole neural runs' summary.json files into table.md and table.csv.
+
+    python experiments/results/neural_cartpole/make_table.py
+
+Each run directory here holds the summary.json of experiments/train_value.py (or, for a run
+stopped by its wall-time limit, of experiments/evaluate_value.py on its checkpoint) and the
+zero-level-set figure.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+TIMES = ["-0.8", "-1.6", "-2.4", "-3.2"]
+
+
+def main() -> None:
+    rows = []
+    for path in sorted(HERE.glob("*/summary.json")):
+        d = json.loads(path.read_text())
+        per = d["metrics"]["states"]
+        mean = d["metrics_mean"]["states"]
+        rows.append(
+            {
+                "run": path.parent.name,
+                "recipe": d.get("recipe", ""),
+                "train_min": round(d["train_seconds"] / 60, 1) if "train_seconds" in d else "",
+                "iterations": d.get("iterations", ""),
+                "iou_mean": round(mean["iou"], 3),
+                "false_safe_pct": round(100 * mean["false_safe"], 2),
+                "false_unsafe_pct": round(100 * mean["false_unsafe"], 2),
+                **{f"iou_{t}": round(per[t]["iou"], 3) for t in TIMES},
+                "slice_iou_mean": round(d["metrics_mean"]["slice"]["iou"], 3),
+            }
+        )
+    with (HERE / "table.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    cols = [c for c in rows[0] if c != "recipe"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
+    lines += ["", "Recipes (`python experiments/train_value.py problem=cartpole ...`):", ""]
+    lines += [f"- `{r['run']}`: {r['recipe']}" for r in rows]
+    (HERE / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
