@@ -1,7 +1,7 @@
 # The CPU recipe for the paper's cartpole (problem=cartpole, 10 s): the one-step backup loss on a
-# 3 x 128 SIREN, about 35 minutes on one core of this machine (40,000 iterations of 4,000
-# points). Measured against the authors' 51^4 grid in experiments/results/neural_cartpole/
-# (README, "Neural reachability"): far from the issue's IoU 0.90, see there.
+# 3 x 128 SIREN, 30 minutes of training on one core of this machine (40,000 iterations of
+# 4,000 points). Measured against the authors' 51^4 grid (experiments/results/neural_cartpole/
+# backup_construction): IoU 0.36, false-safe 1.8 %, far from the issue's IoU 0.90 (README).
 #
 #   python experiments/train_value.py problem=cartpole neural=cartpole_cpu
 defaults:
@@ -12,7 +12,7 @@ model:
   width: 128
   boundary: construction    # exact V(x, 0) = min(l, g); the backup needs no boundary loss
   terminal_decay: 0.1       # the terminal term fades over ~1 s (0.1 x the horizon)
-  value_cap: 0.1            # sup l: the target's thinnest half-width (|xdot| <= 0.1); exact
+  value_cap: null           # 0.1 (sup l, exact) was tried: false-safe 6.5 % against 1.8 % without
 loss:
   kind: backup
   backup_dt: 0.1            # 100 backups carry the terminal condition over the 10 s horizon
