@@ -49,3 +49,27 @@ def test_default_filter_has_no_failures_where_the_unfiltered_policy_fails(demo, 
     assert on.failures == 0, on
     assert on.interventions > 0 and off.interventions == 0
     assert on.steps == off.steps == len(starts) * round(value.horizon / 0.01)
+
+
+def test_the_app_runs_on_a_neural_value(tmp_path):
+    """``value.source=neural``: the starts come from the network's own V - delta >= 0 and the
+    filter runs on it (plumbing only; an untrained network is no safety filter)."""
+    from reference import load_experiment
+
+    from deepra.neural.value import NeuralValue, build_network
+
+    cfg = app_config(
+        "filter_rollouts",
+        ["problem=cartpole_demo", "rollouts.n=3", "rollouts.policies=[random]", "progress=false"],
+    )
+    model_cfg = {**app_config("train_value", ["neural=cpu"])["neural"]["model"], "width": 16}
+    net = build_network(cfg["problem"], model_cfg)
+    path = NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
+    cfg["value"] = {"source": "neural", "path": str(path), "delta": 0.05}
+    rows = load_experiment("filter_rollouts").run(cfg, tmp_path / "out", ROOT)
+    assert [r["filtered"] for r in rows] == [True, False]
+    assert all(r["rollouts"] == 3 for r in rows)
+    assert rows[0]["grid"].startswith("neural") and "delta 0.05" in rows[0]["grid"]
+    cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
+    with pytest.raises(ValueError, match="no network file"):
+        load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)
