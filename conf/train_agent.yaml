@@ -35,10 +35,11 @@ value:
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5)
-  # slack on the constraint, in V per second. 0.2: SAC-RACBF, seed 13, 30k steps had 0/20 unsafe
-  # episodes on both the demo and the paper grid with a last-5 10 s reward of 226 and 478 (0.5
-  # froze the agent: 1.7; 0.1 and 0 had 1 and 5 unsafe of 20 on the paper grid). README.
-  margin: 0.2
+  # slack on the constraint, in V per second. 0.5: no failure in 4,000 adversarial rollouts on
+  # the paper's grid (README), but it freezes a learning agent (10 s reward 1.7). 0.2 lets SAC
+  # learn (10 s reward ~500 after 30k steps) with 2 unsafe episodes in 40 (2 seeds); 0 had
+  # 5 in 20. experiments/results/sac_margin/. Safety first: 0.5 stays the default.
+  margin: 0.5
   solver: closed_form           # closed_form | cvxpy
 
 train:
