@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from deepra.config import app_config
 from deepra.filter import SafetyFilter
@@ -63,13 +64,15 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
         ["problem=cartpole_demo", "rollouts.n=3", "rollouts.policies=[random]", "progress=false"],
     )
     model_cfg = {**app_config("train_value", ["neural=cpu"])["neural"]["model"], "width": 16}
+    torch.manual_seed(0)
     net = build_network(cfg["problem"], model_cfg)
     path = NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
-    cfg["value"] = {"source": "neural", "path": str(path), "delta": 0.05}
+    # a negative delta lifts the untrained network's values, so safe starts exist
+    cfg["value"] = {"source": "neural", "path": str(path), "delta": -0.5}
     rows = load_experiment("filter_rollouts").run(cfg, tmp_path / "out", ROOT)
     assert [r["filtered"] for r in rows] == [True, False]
     assert all(r["rollouts"] == 3 for r in rows)
-    assert rows[0]["grid"].startswith("neural") and "delta 0.05" in rows[0]["grid"]
+    assert rows[0]["grid"].startswith("neural") and "delta -0.5" in rows[0]["grid"]
     cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
     with pytest.raises(ValueError, match="no network file"):
         load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)
