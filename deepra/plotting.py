@@ -343,3 +343,39 @@ def _draw(
     heading = title or "Zero level sets of the reach-avoid value"
     fig.suptitle(heading + (f"   (slice {fixed_txt})" if fixed_txt else ""), fontsize=11)
     return fig
+
+
+def figure_bounds(cfg: Any) -> list[list[float]] | None:
+    """A figure node's ``bounds``: ``[[lo0, hi0], [lo1, hi1]]`` for the plotted dims (numbers
+    or strings like 'pi'), or None for the grid's extent."""
+    if cfg is None:
+        return None
+    from deepra.sets import parse_number
+
+    if len(cfg) != 2 or any(len(b) != 2 for b in cfg):
+        raise ValueError(f"figure.bounds must be [[lo0, hi0], [lo1, hi1]], got {cfg!r}")
+    return [[parse_number(v) for v in b] for b in cfg]
+
+
+def plot_figure_config(
+    value_fn: ValueFunction,
+    problem: Any,
+    fig_cfg: Mapping[str, Any],
+    name: str,
+    path: str | os.PathLike,
+    csv_path: str | os.PathLike | None = None,
+) -> tuple[Any, SliceData]:
+    """:func:`plot_zero_level_sets` as an app's ``figure`` config node asks for it (``dims``,
+    ``fixed``, ``slice_times``, ``resolution``, ``bounds``), titled for problem ``name``."""
+    return plot_zero_level_sets(
+        value_fn,
+        fig_cfg["slice_times"],
+        fixed=fig_cfg.get("fixed") or {},
+        dims=fig_cfg["dims"],
+        bounds=figure_bounds(fig_cfg.get("bounds")),
+        resolution=int(fig_cfg.get("resolution", 201)),
+        problem=problem,
+        title=f"Reach-avoid {problem.mode.value} of {name}: zero level sets",
+        path=path,
+        csv_path=csv_path,
+    )

@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, problem_config, run_app
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import SafetyFilter, SafetyFilterWrapper
+from deepra.filter import SafetyFilterWrapper, filter_from_config
 from deepra.filter.rollouts import POLICIES, make_policy
 from deepra.grid.io import solve_from_config
 from deepra.problem import ReachAvoidProblem, problem_from_config
@@ -178,24 +178,10 @@ def _write_csv(rows: list[dict[str, Any]], columns: list[str], path: Path) -> No
 
 
 def _plot_value(value, problem, fig_cfg: Mapping[str, Any], name: str, out: Path) -> Path:
-    from deepra.plotting import plot_zero_level_sets
-    from deepra.sets import parse_number
+    from deepra.plotting import plot_figure_config
 
-    bounds = fig_cfg.get("bounds")
-    if bounds is not None:
-        bounds = [[parse_number(v) for v in b] for b in bounds]
     png = out / "zero_level_sets.png"
-    fig, _ = plot_zero_level_sets(
-        value,
-        fig_cfg["slice_times"],
-        fixed=fig_cfg.get("fixed") or {},
-        dims=fig_cfg["dims"],
-        bounds=bounds,
-        resolution=int(fig_cfg.get("resolution", 201)),
-        problem=problem,
-        title=f"Reach-avoid {problem.mode.value} of {name}: zero level sets",
-        path=png,
-    )
+    fig, _ = plot_figure_config(value, problem, fig_cfg, name, png)
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -258,14 +244,7 @@ def run(
             "the env's problem (env.problem) and the filter's problem (problem) have "
             f"different dynamics: {env_pcfg['dynamics']} vs {pcfg['dynamics']}"
         )
-    filt = SafetyFilter(
-        problem.dynamics,
-        value,
-        alpha=float(fcfg["alpha"]),
-        margin=float(fcfg["margin"]),
-        margin_band=fcfg["margin_band"],
-        solver=fcfg["solver"],
-    )
+    filt = filter_from_config(problem.dynamics, value, fcfg)
     probe = CartpoleSwingupEnv(env_cfg)
     horizon_s, episode_s = value.horizon, probe.episode_steps * probe.dt
     _log(

@@ -122,24 +122,26 @@ def run(
     print(f"[evaluate_value] figure {png}")
     if "certification_failed" in summary:
         print(f"[evaluate_value] no certificate: {summary['certification_failed']}")
-    if "certificate" in summary and summary["certificate"]["note"]:
+    if "certificate" in summary:
         c = summary["certificate"]
         print(
             f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "
-            f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts; delta "
-            f"{c['delta']:.4g} ({c['criterion']}) leaves no certified set: {c['note']}"
+            f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts"
         )
-    elif "certificate" in summary:
-        c = summary["certificate"]
-        print(
-            f"[evaluate_value] rollout check from V >= 0: {c['calibration_failures']} failures, "
-            f"{c['calibration_misses']} misses in {c['n_calibrate']} rollouts\n"
-            f"[evaluate_value] certified delta {c['delta']:.4g} ({c['criterion']}): "
-            f"{c['verify_violations']} violations in {c['n_verify']} fresh rollouts from V >= delta, so the violation "
-            f"rate there is <= {100 * c['eps']:.3g} % with confidence {1 - c['beta']:g}; "
-            f"V >= delta keeps {100 * c['true_safe_kept']:.1f} % of the true safe set "
-            f"(false-safe {100 * c['false_safe']:.3f} % of all states)"
-        )
+        if c["note"]:
+            print(
+                f"[evaluate_value] delta {c['delta']:.4g} ({c['criterion']}) leaves no "
+                f"certified set: {c['note']}"
+            )
+        else:
+            print(
+                f"[evaluate_value] certified delta {c['delta']:.4g} ({c['criterion']}): "
+                f"{c['verify_violations']} violations in {c['n_verify']} fresh rollouts from "
+                f"V >= delta, so the violation rate there is <= {100 * c['eps']:.3g} % with "
+                f"confidence {1 - c['beta']:g}; V >= delta keeps "
+                f"{100 * c['true_safe_kept']:.1f} % of the true safe set "
+                f"(false-safe {100 * c['false_safe']:.3f} % of all states)"
+            )
     sys.stdout.flush()
     return summary
 

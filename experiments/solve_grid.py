@@ -29,7 +29,7 @@ from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, resolve_pat
 from deepra.grid.grid import Grid
 from deepra.grid.io import solve_cached
 from deepra.grid.solver import SolverSettings
-from deepra.plotting import plot_zero_level_sets
+from deepra.plotting import plot_figure_config
 from deepra.problem import problem_from_config
 
 TOP_LEVEL_KEYS = SOLVE_GRID_KEYS
@@ -86,18 +86,7 @@ def run(
 
     png = output_dir / "zero_level_sets.png"
     csv_path = output_dir / "zero_level_sets.csv"
-    _, data = plot_zero_level_sets(
-        value,
-        fig_cfg["slice_times"],
-        fixed=fig_cfg.get("fixed") or {},
-        dims=fig_cfg["dims"],
-        bounds=_bounds(fig_cfg.get("bounds")),
-        resolution=int(fig_cfg.get("resolution", 201)),
-        problem=problem,
-        title=f"Reach-avoid {problem.mode.value} of {name}: zero level sets",
-        path=png,
-        csv_path=csv_path,
-    )
+    _, data = plot_figure_config(value, problem, fig_cfg, name, png, csv_path)
 
     shares = {}
     for t in fig_cfg["slice_times"]:
@@ -133,17 +122,6 @@ def run(
     print(f"[solve_grid] figure {png}")
     print(f"[solve_grid] data   {csv_path}")
     return summary
-
-
-def _bounds(cfg: Any) -> list[list[float]] | None:
-    """``[[lo0, hi0], [lo1, hi1]]`` for the plotted dims (numbers or strings like 'pi')."""
-    if cfg is None:
-        return None
-    from deepra.sets import parse_number
-
-    if len(cfg) != 2 or any(len(b) != 2 for b in cfg):
-        raise ValueError(f"figure.bounds must be [[lo0, hi0], [lo1, hi1]], got {cfg!r}")
-    return [[parse_number(v) for v in b] for b in cfg]
 
 
 @hydra.main(config_path="../conf", config_name="solve_grid", version_base=None)

@@ -45,7 +45,7 @@ from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save, read_payload, stop_on_signals
 from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import SafetyFilter
+from deepra.filter import SafetyFilter, filter_from_config
 from deepra.problem import problem_from_config
 from deepra.sets import Box
 
@@ -139,13 +139,7 @@ def build_filter(cfg: Mapping[str, Any], base_dir: Path) -> tuple[SafetyFilter, 
     fcfg = cfg["filter"]
     problem = problem_from_config(cfg["problem"])
     value, where = load_value(cfg, base_dir)
-    filt = SafetyFilter(
-        problem.dynamics,
-        value,
-        alpha=float(fcfg["alpha"]),
-        margin=float(fcfg["margin"]),
-        solver=fcfg["solver"],
-    )
+    filt = filter_from_config(problem.dynamics, value, fcfg)
     return filt, f"{problem.mode.value} value from {where}"
 
 

@@ -1,6 +1,6 @@
 """The VB-CBF safety filter: minimal change of a nominal action under the value's CBF condition."""
 
-from deepra.filter.filter import BatchFilterResult, FilterResult, SafetyFilter
+from deepra.filter.filter import BatchFilterResult, FilterResult, SafetyFilter, filter_from_config
 from deepra.filter.qp import CvxpyBoxQP, QPSolution, solve_box_halfspace
 from deepra.filter.wrapper import SafetyFilterWrapper
 
@@ -11,5 +11,6 @@ __all__ = [
     "QPSolution",
     "SafetyFilter",
     "SafetyFilterWrapper",
+    "filter_from_config",
     "solve_box_halfspace",
 ]

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -316,6 +316,21 @@ class BatchFilterResult:
     margin: Tensor
     fallback: Tensor
     rate: Tensor
+
+
+def filter_from_config(
+    dynamics: ControlAffineDynamics, value_fn: ValueFunction, cfg: Mapping[str, Any]
+) -> SafetyFilter:
+    """A :class:`SafetyFilter` from an app's ``filter`` config node (``alpha``, ``margin``,
+    ``solver`` and optionally ``margin_band``)."""
+    return SafetyFilter(
+        dynamics,
+        value_fn,
+        alpha=float(cfg["alpha"]),
+        margin=float(cfg["margin"]),
+        margin_band=cfg.get("margin_band"),
+        solver=cfg["solver"],
+    )
 
 
 def _project_batch(

@@ -110,9 +110,11 @@ def simulate_optimal(
             d = dyn.optimal_disturbance(xa, p)
         else:
             cd, rd = dyn.disturbance_box(xa)  # centre and radius
-            cd, rd = torch.broadcast_to(cd, p.shape[:1] + cd.shape[-1:]), rd
-            w = torch.rand(cd.shape, generator=gen, dtype=torch.float64)
-            d = cd if disturbance == "zero" else cd + rd * (2 * w - 1)
+            cd = torch.broadcast_to(cd, (len(xa), cd.shape[-1]))
+            if disturbance == "zero":
+                d = cd
+            else:
+                d = cd + rd * (2 * torch.rand(cd.shape, generator=gen, dtype=torch.float64) - 1)
         xa = dyn.rk4_step(xa, u, d, dt)
         x[act] = xa
         g = problem.safety_function(xa)

@@ -293,8 +293,9 @@ class NeuralValue(ValueFunction):
         if cap is not None and v > cap:  # clamped: flat there, as torch's clamp
             v, dv_dtau, grad = cap, 0.0, np.zeros_like(np.asarray(grad, dtype=np.float64))
         if self.safety_clamp:
-            g, gg = self._safety(torch.as_tensor(x).reshape(1, -1), grad=True)
-            if float(g) < v:
+            xt = torch.as_tensor(x).reshape(1, -1)
+            if float(self._safety(xt, grad=False)[0]) < v:  # the gradient only when clamped
+                g, gg = self._safety(xt, grad=True)
                 v, dv_dtau, grad = float(g), 0.0, gg[0].numpy()
         dvdt = -dv_dtau if inside else 0.0
         return float(v) - self.delta, float(dvdt), np.asarray(grad, dtype=np.float64)
