@@ -9,6 +9,8 @@ into ``--out`` (default: the first directory):
 - ``table1.csv`` / ``table1.md``: % of unsafe episodes (any step in the failure set) per
   method, mean and sample std over seeds, with the paper's number beside it, the share of
   episodes that end in the target, the filter's intervention rate and fallbacks;
+- ``learned_vs_grid.csv`` / ``.md`` (when the sweep has both ``sac_racbf`` and
+  ``sac_racbf_learned``): the filter on the certified neural value against the grid value;
 - ``figure3.png`` / ``figure3.csv``: the reward over the first 10 s of each episode per
   method against env steps, mean and a one-std band over seeds;
 - ``figure4.png`` / ``figure4.csv``: the final distance to the target box per state
@@ -29,13 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
-ORDER = ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset"]
+ORDER = ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset", "sac_racbf_learned"]
 LABELS = {
     "sac": "SAC",
     "sac_cbf": "SAC-CBF",
     "sac_racbf": "SAC-RACBF",
     "sac_racbf_noreset": "SAC-RACBF-noreset",
+    "sac_racbf_learned": "SAC-RACBF (learned V)",
 }
+# The learned-against-grid comparison: the same filter on the neural value and on the grid.
+LEARNED, GRID = "sac_racbf_learned", "sac_racbf"
 PAPER_PCT_UNSAFE = {"sac": 99.437, "sac_cbf": 0.563, "sac_racbf": 0.070, "sac_racbf_noreset": 0.0}
 DIMS = ["x", "theta", "xdot", "thetadot"]
 
@@ -81,7 +86,9 @@ def _col(rows: list[dict], key: str) -> np.ndarray:
     return np.array([float(r[key]) if r.get(key) not in (None, "") else math.nan for r in rows])
 
 
-def table1(runs: dict) -> list[dict]:
+def table1(runs: dict, last: int = 10) -> list[dict]:
+    """One row per method; ``last``: the episodes at the end of training whose 10 s reward
+    is compared with plain SAC's (the issue's "within 10 %")."""
     out = []
     for m in methods_in_order(runs):
         seeds = sorted(s for mm, s in runs if mm == m)
@@ -91,6 +98,9 @@ def table1(runs: dict) -> list[dict]:
         interv = [float(np.nanmean(_col(r, "intervention_rate"))) for r in per]
         fallbacks = [float(np.nanmean(_col(r, "fallbacks"))) for r in per]
         r10 = [float(np.nanmean(_col(r, "reward_first_10s"))) for r in per]
+        r10_last = [float(np.nanmean(_col(r[-last:], "reward_first_10s"))) for r in per]
+        qp = [float(np.nanmean(_col(r, "qp_time_mean_s"))) for r in per]
+        wall = [float(np.nanmax(_col(r, "wall_s"))) / 60.0 for r in per]
         mu, sd = _mean_std(unsafe)
         n_ep = [len(r) for r in per]
         out.append(
@@ -106,10 +116,19 @@ def table1(runs: dict) -> list[dict]:
                 "paper_pct_unsafe": PAPER_PCT_UNSAFE.get(m, math.nan),
                 "pct_in_target_final_mean": _mean_std(in_target)[0],
                 "reward_first_10s_mean": _mean_std(r10)[0],
+                "last_episodes": last,
+                "reward_first_10s_last_mean": _mean_std(r10_last)[0],
+                "reward_first_10s_last_std": _mean_std(r10_last)[1],
                 "intervention_rate_mean": _mean_std(interv)[0],
                 "fallbacks_per_episode_mean": _mean_std(fallbacks)[0],
+                "qp_time_mean_us": 1e6 * _mean_std(qp)[0],
+                "wall_minutes_mean": _mean_std(wall)[0],
             }
         )
+    sac = next((r for r in out if r["method"] == "sac"), None)
+    for r in out:
+        ref = sac["reward_first_10s_last_mean"] if sac else math.nan
+        r["reward_last_vs_sac"] = r["reward_first_10s_last_mean"] / ref if ref else math.nan
     return out
 
 
@@ -129,7 +148,9 @@ def write_table1(rows: list[dict], out: Path) -> None:
         "% unsafe (mean ± std)",
         "paper",
         "% ending in target",
-        "reward first 10 s",
+        "reward first 10 s (all)",
+        f"reward first 10 s (last {rows[0]['last_episodes']})",
+        "vs SAC",
         "intervention rate",
         "fallbacks / episode",
     ]
@@ -139,13 +160,48 @@ def write_table1(rows: list[dict], out: Path) -> None:
             f"| {r['label']} | {r['seeds']} | {r['episodes_per_seed']} | "
             f"{_fmt(r['pct_unsafe_mean'])} ± {_fmt(r['pct_unsafe_std'])} | "
             f"{_fmt(r['paper_pct_unsafe'])} | {_fmt(r['pct_in_target_final_mean'], 1)} | "
-            f"{_fmt(r['reward_first_10s_mean'], 1)} | {_fmt(r['intervention_rate_mean'], 3)} | "
+            f"{_fmt(r['reward_first_10s_mean'], 1)} | "
+            f"{_fmt(r['reward_first_10s_last_mean'], 1)} ± {_fmt(r['reward_first_10s_last_std'], 1)} | "
+            f"{_fmt(r['reward_last_vs_sac'], 2)} | {_fmt(r['intervention_rate_mean'], 3)} | "
             f"{_fmt(r['fallbacks_per_episode_mean'], 1)} |"
         )
     (out / "table1.md").write_text(
         "Table 1: % of unsafe training episodes (any step in the failure set), mean ± sample "
         "std over seeds.\n\n" + "\n".join(lines) + "\n"
     )
+
+
+def write_learned_vs_grid(rows: list[dict], out: Path) -> bool:
+    """The learned-value arm beside the grid-value arm; ``False`` if the sweep lacks one."""
+    by = {r["method"]: r for r in rows}
+    if LEARNED not in by or GRID not in by:
+        return False
+    keys = [
+        ("seeds", "seeds", 0),
+        ("pct_unsafe_mean", "% unsafe", 3),
+        ("pct_unsafe_std", "% unsafe (std)", 3),
+        ("pct_in_target_final_mean", "% ending in target", 1),
+        ("reward_first_10s_last_mean", "reward first 10 s (last episodes)", 1),
+        ("intervention_rate_mean", "intervention rate", 3),
+        ("fallbacks_per_episode_mean", "fallbacks / episode", 1),
+        ("qp_time_mean_us", "filter time / step (us)", 1),
+        ("wall_minutes_mean", "wall minutes / run", 1),
+    ]
+    with (out / "learned_vs_grid.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["quantity", "grid", "learned"])
+        for k, _, _ in keys:
+            w.writerow([k, by[GRID][k], by[LEARNED][k]])
+    lines = ["| quantity | grid value | learned value |", "|---|---|---|"]
+    for k, name, d in keys:
+        lines.append(
+            f"| {name} | {_fmt(float(by[GRID][k]), d)} | {_fmt(float(by[LEARNED][k]), d)} |"
+        )
+    (out / "learned_vs_grid.md").write_text(
+        "SAC-RACBF with the filter on the grid value against the same filter on the certified "
+        "neural value (V - delta).\n\n" + "\n".join(lines) + "\n"
+    )
+    return True
 
 
 def _smooth(y: np.ndarray, window: int) -> np.ndarray:
@@ -234,12 +290,17 @@ def figure4(runs: dict, out: Path, window: int) -> None:
     _write_curves(data, out / "figure4.csv")
 
 
-def aggregate(paths: list[str | os.PathLike], out_dir: str | os.PathLike, window: int = 1) -> dict:
+def aggregate(
+    paths: list[str | os.PathLike], out_dir: str | os.PathLike, window: int = 1, last: int = 10
+) -> dict:
+    if last < 1:
+        raise ValueError(f"--last must be at least 1 episode, got {last}")
     runs = find_runs(paths)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rows = table1(runs)
+    rows = table1(runs, last)
     write_table1(rows, out)
+    write_learned_vs_grid(rows, out)
     figure3(runs, out, window)
     figure4(runs, out, window)
     return {"runs": sorted(runs), "table1": rows, "out": str(out)}
@@ -250,15 +311,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("paths", nargs="+", help="sweep or run directories (searched for episodes.csv)")
     ap.add_argument("--out", default=None, help="output directory (default: the first path)")
     ap.add_argument("--window", type=int, default=1, help="moving-average window, in episodes")
+    ap.add_argument(
+        "--last", type=int, default=10, help="episodes at the end whose 10 s reward is compared"
+    )
     args = ap.parse_args(argv)
     out = args.out or (args.paths[0] if Path(args.paths[0]).is_dir() else ".")
     try:
-        res = aggregate(args.paths, out, args.window)
+        res = aggregate(args.paths, out, args.window, args.last)
     except ValueError as e:
         print(f"aggregate: {e}", file=sys.stderr)
         return 2
     print(f"[aggregate] {len(res['runs'])} runs -> {out}")
     print((Path(out) / "table1.md").read_text())
+    if (Path(out) / "learned_vs_grid.md").is_file():
+        print((Path(out) / "learned_vs_grid.md").read_text())
     return 0
 
 

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
 from deepra.neural.certify import certify
-from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
+from deepra.neural.metrics import mean_over_times, truth_and_evaluator
 from deepra.neural.value import NeuralValue
 from deepra.problem import problem_from_config
 
@@ -78,15 +78,9 @@ def run(
         device = "cuda" if torch.cuda.is_available() else "cpu"
     path = resolve_path(plain["value"], base_dir)
     learned = NeuralValue.load(path, problem=problem_cfg, device=device, delta=plain["delta"])
-    truth, truth_from = load_truth(
-        plain["truth"],
-        problem_cfg,
-        plain["solver"],
-        plain["n_times"],
-        resolve_path(plain["cache_dir"], base_dir),
-        bool(plain["progress"]),
+    truth, truth_from, evaluator = truth_and_evaluator(
+        plain, problem, resolve_path(plain["cache_dir"], base_dir), bool(plain["progress"])
     )
-    evaluator = evaluator_from_config(truth, problem, problem_cfg, plain["eval"], plain["figure"])
     per_time = evaluator.per_time(learned)
     name = problem_cfg.get("name", type(problem.dynamics).__name__)
     png = output_dir / "zero_level_sets.png"

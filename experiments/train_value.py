@@ -26,7 +26,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
-from deepra.neural.metrics import evaluator_from_config, load_truth, mean_over_times
+from deepra.neural.metrics import mean_over_times, truth_and_evaluator
 from deepra.neural.train import CHECKPOINT, NeuralConfig, Trainer
 from deepra.problem import problem_from_config
 
@@ -76,15 +76,9 @@ def run(
         )
 
     name = problem_cfg.get("name", type(problem.dynamics).__name__)
-    truth, truth_from = load_truth(
-        plain["truth"],
-        problem_cfg,
-        plain["solver"],
-        plain["n_times"],
-        resolve_path(plain["cache_dir"], base_dir),
-        neural.train.progress,
+    truth, truth_from, evaluator = truth_and_evaluator(
+        plain, problem, resolve_path(plain["cache_dir"], base_dir), neural.train.progress
     )
-    evaluator = evaluator_from_config(truth, problem, problem_cfg, plain["eval"], plain["figure"])
     trainer = Trainer(problem_cfg, neural, output_dir, evaluator)
     if checkpoint.is_file():
         trainer.resume(checkpoint)

@@ -282,6 +282,20 @@ def load_truth(
     return value, str(path)
 
 
+def truth_and_evaluator(
+    app_cfg: Mapping[str, Any], problem: Any, cache_dir: Any, progress: bool
+) -> tuple[ValueFunction | None, str, Evaluator]:
+    """:func:`load_truth` and :func:`evaluator_from_config` from one app config (its
+    ``truth``, ``problem``, ``solver``, ``n_times``, ``eval`` and ``figure`` nodes), as
+    ``train_value`` and ``evaluate_value`` both need them."""
+    pcfg = app_cfg["problem"]
+    truth, truth_from = load_truth(
+        app_cfg["truth"], pcfg, app_cfg["solver"], app_cfg["n_times"], cache_dir, progress
+    )
+    evaluator = evaluator_from_config(truth, problem, pcfg, app_cfg["eval"], app_cfg["figure"])
+    return truth, truth_from, evaluator
+
+
 EVAL_KEYS = {"states", "seed", "times"}
 FIGURE_KEYS = {"dims", "fixed", "slice_times", "resolution", "bounds"}
 

@@ -42,6 +42,24 @@ def test_table_and_curves_take_mean_and_std_over_seeds(tmp_path):
     assert math.isclose(c["sac"]["std"][0], np.std([1, 3], ddof=1))
     md = (tmp_path / "out" / "table1.md").read_text()
     assert "| SAC | 2 | 4 | 37.500 ± 17.678 | 99.437 |" in md
+    assert not (tmp_path / "out" / "learned_vs_grid.md").exists()  # no learned arm here
+
+
+def test_end_of_training_reward_against_sac_and_the_learned_arm(tmp_path):
+    _write_run(tmp_path / "a", "sac", 1, [1, 1, 0, 0], [1, 2, 3, 4])
+    _write_run(tmp_path / "b", "sac", 2, [1, 0, 0, 0], [3, 4, 5, 6])
+    _write_run(tmp_path / "c", "sac_racbf", 1, [0, 0, 0, 0], [0, 0, 4, 5])
+    _write_run(tmp_path / "d", "sac_racbf_learned", 1, [0, 1, 0, 0], [0, 0, 0, 9])
+    res = AGG.aggregate([tmp_path], tmp_path / "out", last=2)
+    t = {r["method"]: r for r in res["table1"]}
+    assert t["sac"]["reward_first_10s_last_mean"] == pytest.approx((3.5 + 5.5) / 2)
+    assert t["sac_racbf"]["reward_last_vs_sac"] == pytest.approx(4.5 / 4.5)
+    assert t["sac_racbf_learned"]["reward_last_vs_sac"] == pytest.approx(4.5 / 4.5)
+    assert t["sac_racbf_learned"]["pct_unsafe_mean"] == pytest.approx(25.0)
+    md = (tmp_path / "out" / "learned_vs_grid.md").read_text()
+    assert "| % unsafe | 0.000 | 25.000 |" in md
+    with pytest.raises(ValueError, match="--last"):
+        AGG.aggregate([tmp_path], tmp_path / "out", last=0)
 
 
 def test_duplicate_runs_and_empty_dirs_are_errors(tmp_path):
