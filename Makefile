@@ -41,10 +41,11 @@ train-value: $(STAMP)
 train-agent: $(STAMP)
 	$(BIN)/python experiments/train_agent.py $(ARGS)
 
-# The paper's four methods x seeds as one Hydra multirun (joblib locally; hydra/launcher=slurm
-# on a cluster), then Table 1 and Figs. 3-4 from the sweep's CSVs.
+# The paper's four methods and the learned-value arm x 3 seeds at the issue's CPU size
+# (conf/experiment/reproduce_cpu.yaml; ~2.5 h on 2 cores) as one Hydra multirun (joblib
+# locally; hydra/launcher=slurm on a cluster), then Table 1 and Figs. 3-4 from its CSVs.
 reproduce: $(STAMP)
-	$(BIN)/python experiments/train_agent.py --multirun method=sac,sac_cbf,sac_racbf,sac_racbf_noreset train.seed=13,23,33 hydra.sweep.dir=multirun/reproduce $(ARGS)
+	$(BIN)/python experiments/train_agent.py --multirun +experiment=reproduce_cpu $(ARGS)
 	$(BIN)/python experiments/aggregate.py multirun/reproduce
 
 bench: $(STAMP)
