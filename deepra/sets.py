@@ -87,11 +87,16 @@ class Box(Set):
     Inside, the value is the distance to the nearest face; outside, minus the largest
     violation (an L-infinity signed distance). ``periodic`` lists coordinates on the circle
     ``[-pi, pi)``; their interval may run past ``pi`` (e.g. ``[pi - 0.25, pi + 0.25]``).
+    ``scale`` (optional, one positive number per coordinate) multiplies each coordinate's
+    face distance, e.g. ``1 / half-width`` to measure every coordinate in units of the box's
+    own size. The set is the same; only the shape of the function changes, which matters
+    for a reach-avoid value whose size is capped by the target's thinnest side.
     """
 
     lo: tuple[float | None, ...]
     hi: tuple[float | None, ...]
     periodic: tuple[int, ...] = ()
+    scale: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         lo = tuple(parse_number(v) for v in self.lo)
@@ -108,6 +113,15 @@ class Box(Set):
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "periodic", tuple(int(i) for i in self.periodic))
+        if self.scale is not None:
+            scale = tuple(parse_number(v) for v in self.scale)
+            if len(scale) != len(lo) or not all(
+                v is not None and math.isfinite(v) and v > 0 for v in scale
+            ):
+                raise ValueError(
+                    f"Box scale must be {len(lo)} finite positive numbers, got {list(self.scale)}"
+                )
+            object.__setattr__(self, "scale", scale)
 
     @property
     def dim(self) -> int:
@@ -129,17 +143,18 @@ class Box(Set):
                 terms.append(half - off.abs())
             else:  # min of the two face distances: the same, and finite for an infinite bound
                 terms.append(torch.minimum(xi - a, b - xi))
+            if self.scale is not None:
+                terms[-1] = terms[-1] * self.scale[i]
         if not terms:
             return torch.full(x.shape[:-1], math.inf, dtype=x.dtype, device=x.device)
         return torch.stack(terms, -1).amin(-1)
 
     def to_config(self) -> dict:
-        return {
-            "type": "box",
-            "lo": list(self.lo),
-            "hi": list(self.hi),
-            "periodic": list(self.periodic),
-        }
+        cfg = {"type": "box", "lo": list(self.lo), "hi": list(self.hi)}
+        cfg["periodic"] = list(self.periodic)
+        if self.scale is not None:
+            cfg["scale"] = list(self.scale)
+        return cfg
 
 
 @dataclass(frozen=True)
@@ -184,7 +199,7 @@ def set_from_config(cfg: Mapping[str, Any], periodic: Sequence[int] = ()) -> Set
     cfg = dict(cfg)
     kind = cfg.pop("type", None)
     allowed = {
-        "box": {"lo", "hi", "periodic"},
+        "box": {"lo", "hi", "periodic", "scale"},
         "union": {"sets"},
         "intersection": {"sets"},
         "complement": {"set"},
@@ -197,7 +212,13 @@ def set_from_config(cfg: Mapping[str, Any], periodic: Sequence[int] = ()) -> Set
     if kind == "box":
         if "lo" not in cfg or "hi" not in cfg:
             raise ValueError("a box set needs both 'lo' and 'hi'")
-        return Box(tuple(cfg["lo"]), tuple(cfg["hi"]), tuple(cfg.get("periodic", periodic)))
+        scale = cfg.get("scale")
+        return Box(
+            tuple(cfg["lo"]),
+            tuple(cfg["hi"]),
+            tuple(cfg.get("periodic", periodic)),
+            None if scale is None else tuple(scale),
+        )
     if kind == "complement":
         return Complement(set_from_config(cfg["set"], periodic))
     parts = tuple(set_from_config(c, periodic) for c in cfg.get("sets", ()))

@@ -300,3 +300,22 @@ def test_parse_number_rejects_anything_but_arithmetic(text):
 def test_parse_number_rejects_non_numbers(value):
     with pytest.raises(ValueError, match="expected a number"):
         parse_number(value)
+
+
+def test_box_scale_weights_each_face_distance_and_keeps_the_set():
+    lo, hi = (-1.1, -0.1), (-0.8, 0.1)
+    raw, scaled = Box(lo, hi), Box(lo, hi, scale=(1 / 0.15, 10.0))
+    x = torch.tensor([[-0.95, 0.0], [-0.95, 0.09], [-0.82, 0.0], [-0.5, 0.3], [-0.95, -0.2]])
+    # inside: the smallest of the weighted distances (0.15 * 6.67 = 1; 0.01 * 10 = 0.1; ...)
+    expected = [min(0.15 / 0.15, 0.1 * 10), min(1.0, 0.01 * 10), min(0.02 / 0.15, 1.0)]
+    # outside: minus the largest weighted violation
+    expected += [-max(0.3 / 0.15, 0.2 * 10), -(0.1 * 10)]
+    np.testing.assert_allclose(scaled(x).numpy(), expected, rtol=1e-6)
+    assert torch.equal(scaled.contains(x), raw.contains(x))
+    cfg = {"type": "box", "lo": list(lo), "hi": list(hi), "scale": ["1 / 0.15", 10]}
+    built = set_from_config(cfg)
+    np.testing.assert_allclose(built(x).numpy(), expected, rtol=1e-6)
+    assert set_from_config(built.to_config()) == built
+    for bad in ((1.0,), (1.0, 0.0), (1.0, -2.0), (1.0, math.inf)):
+        with pytest.raises(ValueError, match="scale must be 2 finite positive"):
+            Box(lo, hi, scale=bad)
