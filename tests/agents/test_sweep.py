@@ -56,3 +56,32 @@ def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
         rows = list(csv.DictReader(fh))
     assert {r["quantity"] for r in rows} == {"dist_x", "dist_theta", "dist_xdot", "dist_thetadot"}
     assert len(rows) == 4 * 2 * 2  # quantities x methods x episodes
+
+
+@pytest.mark.parametrize(
+    "experiment, steps, margin, seeds",
+    [("reproduce_cpu", 100_000, 0.2, 3), ("reproduce_paper", 200_000, 0.0, 5)],
+)
+def test_reproduce_experiments_compose_every_job(experiment, steps, margin, seeds):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        sweep = compose(
+            "train_agent", overrides=[f"+experiment={experiment}"], return_hydra_config=True
+        ).hydra.sweeper.params
+        assert len(str(sweep["train.seed"]).split(",")) == seeds
+        fixed = [f"{k}={v}" for k, v in sweep.items() if k not in ("method", "train.seed")]
+        methods = str(sweep["method"]).split(",")
+        assert methods[:4] == ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset"]
+        for m in methods:
+            cfg = compose(
+                "train_agent", overrides=[f"+experiment={experiment}", *fixed, f"method={m}"]
+            )
+            assert cfg.method.name == m and cfg.problem.name == "cartpole"
+            assert cfg.train.total_steps == steps and cfg.filter.margin == margin
+            assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
+            if cfg.value.source == "neural":  # the learned arm's network is in the repository
+                assert (ROOT / cfg.value.path).is_file()
+    GlobalHydra.instance().clear()
