@@ -223,7 +223,13 @@ def plot_zero_level_sets(
     safe_colour, edge_colour = "#9ecae1", "#08519c"
     target_colour, fail_colour = "#1b9e3a", "#d62728"
     with matplotlib.rc_context({"hatch.color": fail_colour, "hatch.linewidth": 0.7}):
-        fig = _draw(data, title, safe_colour, edge_colour, target_colour, fail_colour)
+        avoid = problem is not None and getattr(problem.mode, "value", None) == "avoid"
+        safe_label = (
+            r"$V \geq 0$ (stays out of the failure set)"
+            if avoid
+            else r"$V \geq 0$ (reach base in time, safely)"
+        )
+        fig = _draw(data, title, safe_label, safe_colour, edge_colour, target_colour, fail_colour)
         if path is not None:
             path = Path(path)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -236,6 +242,7 @@ def plot_zero_level_sets(
 def _draw(
     data: SliceData,
     title: str | None,
+    safe_label: str,
     safe_colour: str,
     edge_colour: str,
     target_colour: str,
@@ -310,11 +317,7 @@ def _draw(
                     _pi_ticks(ax.set_yticks, ax.set_yticklabels, lo, hi)
 
     handles = [
-        Patch(
-            facecolor=safe_colour,
-            edgecolor=edge_colour,
-            label=r"$V \geq 0$ (reach base in time, safely)",
-        ),
+        Patch(facecolor=safe_colour, edgecolor=edge_colour, label=safe_label),
         Line2D([], [], color=edge_colour, linewidth=1.4, label=r"$V = 0$"),
     ]
     if data.target is not None:
@@ -357,6 +360,9 @@ def figure_bounds(cfg: Any) -> list[list[float]] | None:
     return [[parse_number(v) for v in b] for b in cfg]
 
 
+MODE_TITLES = {"tube": "Reach-avoid tube", "set": "Reach-avoid set", "avoid": "Avoid-only value"}
+
+
 def plot_figure_config(
     value_fn: ValueFunction,
     problem: Any,
@@ -375,7 +381,7 @@ def plot_figure_config(
         bounds=figure_bounds(fig_cfg.get("bounds")),
         resolution=int(fig_cfg.get("resolution", 201)),
         problem=problem,
-        title=f"Reach-avoid {problem.mode.value} of {name}: zero level sets",
+        title=f"{MODE_TITLES.get(problem.mode.value, problem.mode.value)} of {name}: zero level sets",
         path=path,
         csv_path=csv_path,
     )
