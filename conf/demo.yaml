@@ -23,6 +23,7 @@ filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5), as conf/train_agent.yaml
   margin: 0.5                   # slack on the constraint, in V per second (README)
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
+  lookahead_dt: null            # control period (0.01): one-step RK4 check of each action (README); null: off
   solver: closed_form           # closed_form | cvxpy
 
 demo:

@@ -23,6 +23,7 @@ filter:
   alpha: [5.0]           # alpha(V) = k V; a list runs each (the paper: 5)
   margin: [0.5]          # slack on the constraint a . u >= b + margin, in V per second (see README)
   margin_band: null       # V0: fade the margin out linearly over 0 <= V <= V0; null: constant
+  lookahead_dt: null     # control period (0.01): check each action with one RK4 step of the model; null: off
   value_shift: [0.0]     # filter on V - delta: keep the state in {V >= delta}
   solver: closed_form    # the batched closed form (the cvxpy QP agrees to 1e-6, see tests)
 

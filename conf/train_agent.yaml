@@ -40,6 +40,8 @@ filter:
   # learn (10 s reward ~500 after 30k steps) with 2 unsafe episodes in 40 (2 seeds); 0 had
   # 5 in 20. experiments/results/sac_margin/. Safety first: 0.5 stays the default.
   margin: 0.5
+  margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
+  lookahead_dt: null            # control period (0.01): one-step RK4 check of each action; null: off
   solver: closed_form           # closed_form | cvxpy
 
 train:

@@ -33,7 +33,7 @@ from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-FILTER = {"alpha", "margin", "margin_band", "value_shift", "solver"}
+FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "value_shift", "solver"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
@@ -41,6 +41,7 @@ COLUMNS = [
     "alpha",
     "margin",
     "value_shift",
+    "lookahead_dt",
     "start_level",
     "duration",
     "policy",
@@ -153,6 +154,12 @@ def write_summary(rows: list[dict], path: Path) -> None:
 
 def _write_csv(rows: list[dict], path: Path, append: bool = False) -> None:
     new = not (append and path.is_file())
+    if not new:
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if reader.fieldnames != COLUMNS:  # written before a column was added: rewrite
+                rows = [{k: r.get(k, "") for k in COLUMNS} for r in reader] + rows
+                new, append = True, False
     with path.open("a" if append else "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         if new:
@@ -172,6 +179,7 @@ def run(
     check_keys(fcfg, FILTER, "filter")
     check_keys(rcfg, ROLLOUTS, "rollouts")
     fcfg.setdefault("margin_band", None)
+    fcfg.setdefault("lookahead_dt", None)
     if fcfg["solver"] != "closed_form":
         raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
     unknown = set(rcfg["policies"]) - set(POLICIES)
@@ -211,6 +219,7 @@ def run(
                 alpha=alpha,
                 margin=margin,
                 margin_band=fcfg.get("margin_band"),
+                lookahead_dt=fcfg.get("lookahead_dt"),
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):
@@ -234,6 +243,7 @@ def run(
                         alpha=alpha,
                         margin=margin,
                         value_shift=shift,
+                        lookahead_dt=fcfg.get("lookahead_dt") or "",
                         start_level=level,
                         duration=duration,
                         **{k: v for k, v in stats.row().items() if k in COLUMNS},
@@ -241,6 +251,7 @@ def run(
                     rows.append(row)
                     print(
                         f"[filter_rollouts] alpha {alpha:g} margin {margin:g} shift {shift:g} "
+                        f"lookahead {fcfg.get('lookahead_dt') or 'off'} "
                         f"{policy:>16} filter {'on ' if filtered else 'off'}: "
                         f"{stats.failures}/{n} failed, {stats.misses}/{n} missed, "
                         f"{100 * stats.interventions / stats.steps:.1f} % steps changed, "

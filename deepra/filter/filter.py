@@ -56,6 +56,13 @@ class SafetyFilter:
     ``margin_band = V0`` the margin fades linearly from its full size at ``V <= 0`` to none
     at ``V >= V0``: it acts near the boundary, where the failures happen, and leaves the
     paper's constraint elsewhere.
+    ``lookahead_dt`` (the control period, e.g. 0.01 s; ``None``: off) adds a discrete-time
+    check of the chosen action: one RK4 step of the model under the disturbance worst for
+    ``grad V`` must give ``V(x', t + dt) >= V + dt (-alpha(V) + margin)``. The continuous
+    condition is exact only as ``dt -> 0``; under a zero-order hold its first-order error is
+    what lets a state slip through a thin failure set. If the QP's action fails the check,
+    the filter moves it toward the optimal control in ``LOOKAHEAD_CANDIDATES`` steps and
+    takes the first that passes (or, if none does, the one with the largest ``V(x')``).
     ``solver``: ``"closed_form"`` (exact), ``"cvxpy"`` (a DPP problem built once), or
     ``"auto"``, which picks the closed form: the control set is a box and there is one
     constraint, so the closed form always applies.
@@ -64,6 +71,8 @@ class SafetyFilter:
     ``V(x, -horizon)`` with ``V_t = 0`` (REFERENCE.md, conservative under Assumption 2).
     A nominal action outside the box is allowed and is projected like any other.
     """
+
+    LOOKAHEAD_CANDIDATES = 4  # steps from the QP's action to the optimal control
 
     def __init__(
         self,
@@ -75,6 +84,7 @@ class SafetyFilter:
         cvxpy_options: dict | None = None,
         margin: float = 0.0,
         margin_band: float | None = None,
+        lookahead_dt: float | None = None,
     ) -> None:
         if value_fn.state_dim != dynamics.state_dim:
             raise ValueError(
@@ -97,6 +107,9 @@ class SafetyFilter:
             raise ValueError(f"margin_band must be None or finite and > 0, got {margin_band}")
         self.margin = float(margin)
         self.margin_band = None if margin_band is None else float(margin_band)
+        if lookahead_dt is not None and not (math.isfinite(lookahead_dt) and lookahead_dt > 0):
+            raise ValueError(f"lookahead_dt must be None or finite and > 0, got {lookahead_dt}")
+        self.lookahead_dt = None if lookahead_dt is None else float(lookahead_dt)
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
         self.hi = dynamics.u_hi.numpy().astype(np.float64)
@@ -166,7 +179,7 @@ class SafetyFilter:
         """Filter ``u_nom`` at state ``x`` with time-to-go ``tau``; never raises on numerics."""
         x_a, tau_f, u_nom = self._check(x, tau, u_nom)
         try:
-            v, a, b, _ = self._constraint(x_a, tau_f)
+            v, a, b, grad = self._constraint(x_a, tau_f)
         except Exception as e:  # a value function failing must not stop training either
             nan = np.full(self.dynamics.control_dim, math.nan)
             return self._fallback(u_nom, math.nan, nan, math.nan, f"value error: {e}", 0.0)
@@ -180,7 +193,20 @@ class SafetyFilter:
         elapsed = time.perf_counter() - start
         if not sol.ok:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
-        u = sol.u
+        u, reason = sol.u, None
+        if self.lookahead_dt is not None:
+            t64 = torch.float64
+            act, ok = self._lookahead(
+                torch.as_tensor(x_a, dtype=t64)[None],
+                torch.tensor([tau_f], dtype=t64),
+                torch.tensor([v], dtype=t64),
+                torch.as_tensor(grad, dtype=t64)[None],
+                torch.as_tensor(u, dtype=t64)[None],
+                torch.as_tensor(box_argmax(a, self.lo, self.hi), dtype=t64)[None],
+            )
+            u = act[0].numpy()
+            if not bool(ok[0]):
+                reason = "lookahead: no candidate passes the one-step check"
         if u.size == 1:
             change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
         else:
@@ -190,10 +216,42 @@ class SafetyFilter:
             intervened=change > 1e-9,
             value=v,
             margin=slack,
-            fallback=False,
-            reason=None,
+            fallback=reason is not None,
+            reason=reason,
             solve_time_s=elapsed,
         )
+
+    def _lookahead(
+        self, x: Tensor, tau: Tensor, v: Tensor, p: Tensor, u: Tensor, u_opt: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """The first action on the segment from ``u`` to ``u_opt`` whose RK4 step passes the
+        discrete-time condition, per row of the batch, and whether one did."""
+        dyn, dt = self.dynamics, self.lookahead_dt
+        bsz, n = x.shape
+        k = self.LOOKAHEAD_CANDIDATES
+        w = torch.linspace(0.0, 1.0, k + 1, dtype=x.dtype, device=x.device)
+        cand = u[:, None, :] + w[None, :, None] * (u_opt - u)[:, None, :]  # (B, k+1, m)
+        s = (p.unsqueeze(-2) @ dyn.D(x)).squeeze(-2)
+        cd, rd = dyn.disturbance_box(x)
+        d = cd - rd * torch.sign(s)  # the corner of D worst for grad V
+        d = torch.broadcast_to(d, s.shape)
+        rep = k + 1
+        x1 = dyn.rk4_step(
+            x.repeat_interleave(rep, 0),
+            cand.reshape(bsz * rep, -1),
+            d.repeat_interleave(rep, 0),
+            dt,
+        )
+        t1 = -(tau - dt).clamp(min=0.0, max=self.horizon)
+        v1 = self.value_fn.value(x1, t1.repeat_interleave(rep, 0)).to(x.dtype).reshape(bsz, rep)
+        if self.margin_band is None:
+            extra = torch.full_like(v, self.margin)
+        else:
+            extra = self.margin * (1 - v / self.margin_band).clamp(0, 1)
+        need = v + dt * (-self.alpha(v) + extra)
+        ok = v1 >= need[:, None]
+        pick = torch.where(ok.any(-1), ok.to(torch.int8).argmax(-1), v1.argmax(-1))
+        return cand[torch.arange(bsz), pick], ok.any(-1)
 
     def _margin_at(self, v: float) -> float:
         """The constraint's extra slack at value ``v``: constant, or faded out over the band."""
@@ -290,6 +348,11 @@ class SafetyFilter:
         u_opt = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))
         u_opt = torch.where(torch.isfinite(a), u_opt, (lo + hi) / 2)
         u = torch.where(fallback.unsqueeze(-1), u_opt, u)
+        if self.lookahead_dt is not None and bool((~fallback).any()):
+            i = (~fallback).nonzero().squeeze(-1)
+            act, ok = self._lookahead(x[i], tau[i], v[i], p[i], u[i], u_opt[i])
+            u = u.index_put((i,), act)
+            fallback = fallback.index_put((i,), ~ok)
         au = (a * u).sum(-1)
         return BatchFilterResult(
             action=u,
@@ -322,13 +385,14 @@ def filter_from_config(
     dynamics: ControlAffineDynamics, value_fn: ValueFunction, cfg: Mapping[str, Any]
 ) -> SafetyFilter:
     """A :class:`SafetyFilter` from an app's ``filter`` config node (``alpha``, ``margin``,
-    ``solver`` and optionally ``margin_band``)."""
+    ``solver`` and optionally ``margin_band`` and ``lookahead_dt``)."""
     return SafetyFilter(
         dynamics,
         value_fn,
         alpha=float(cfg["alpha"]),
         margin=float(cfg["margin"]),
         margin_band=cfg.get("margin_band"),
+        lookahead_dt=cfg.get("lookahead_dt"),
         solver=cfg["solver"],
     )
 

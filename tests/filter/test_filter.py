@@ -466,3 +466,74 @@ def test_margin_band_fades_the_margin_out_over_the_band():
         assert float(out.action[0, 0]) == pytest.approx(r.action[0], abs=1e-12)
     with pytest.raises(ValueError, match="margin_band"):
         SafetyFilter(dyn, FakeValue(), margin=0.1, margin_band=0.0)
+
+
+# --- the one-step lookahead -------------------------------------------------------------------
+
+
+def _linear_di_value():
+    """The double integrator with V = 0.3 - 0.5 p + 0.8 v + 0.2 t on a grid (exact for a
+    linear V), and the exact one-step change of V under a constant ``u + d`` by hand."""
+    from deepra.dynamics import DoubleIntegrator
+    from deepra.grid import Grid, GridValue
+
+    grid = Grid.from_bounds([-3.0, -3.0], [3.0, 3.0], [5, 5])
+    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
+    s = grid.states()
+    vals = torch.stack([0.3 - 0.5 * s[..., 0] + 0.8 * s[..., 1] + 0.2 * t for t in times])
+
+    def v_next(x, tau, w, dt):  # p' = v, v' = w exactly: RK4 is exact on this system
+        p1, v1 = x[0] + x[1] * dt + 0.5 * w * dt**2, x[1] + w * dt
+        return 0.3 - 0.5 * p1 + 0.8 * v1 + 0.2 * -min(max(tau - dt, 0.0), 1.0)
+
+    return DoubleIntegrator(u_max=1.0, disturbance=0.1), GridValue(grid, times, vals), v_next
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.3])
+def test_lookahead_takes_the_first_action_that_passes_the_exact_one_step_check(margin):
+    dyn, gv, v_next = _linear_di_value()
+    dt, k = 0.1, 5.0  # a long step, so the continuous condition's first-order error shows
+    plain = SafetyFilter(dyn, gv, alpha=k, margin=margin)
+    ahead = SafetyFilter(dyn, gv, alpha=k, margin=margin, lookahead_dt=dt)
+    rng = np.random.default_rng(3)
+    moved = 0
+    for _ in range(200):
+        x = rng.uniform([-1.0, -1.0], [1.0, 1.0])
+        tau, u_nom = float(rng.uniform(0.05, 0.9)), rng.uniform(-1.0, 1.0, 1)
+        r0, r = plain(x, tau, u_nom), ahead(x, tau, u_nom)
+        if r0.fallback:  # infeasible QP: both take the optimal control
+            assert r.fallback and r.action[0] == r0.action[0]
+            continue
+        v = 0.3 - 0.5 * x[0] + 0.8 * x[1] + 0.2 * -min(tau, 1.0)
+        need = v + dt * (-k * v + margin)
+        worst = -0.1  # dV/dv = 0.8 > 0: the worst disturbance pushes v down
+        cands = [r0.action[0] + w * (1.0 - r0.action[0]) for w in np.linspace(0, 1, 5)]
+        passing = [u for u in cands if v_next(x, tau, u + worst, dt) >= need - 1e-12]
+        if passing:
+            assert not r.fallback and r.action[0] == pytest.approx(passing[0], abs=1e-12)
+        else:  # none passes: the best V(x') is the optimal control's (V' grows with u)
+            assert r.fallback and "lookahead" in r.reason and r.action[0] == pytest.approx(1.0)
+        moved += r.action[0] != r0.action[0]
+    assert moved > 5  # the check really changed actions, toward the optimal control
+
+
+def test_lookahead_batch_matches_single_calls_on_a_cartpole_grid_value():
+    from deepra.dynamics import CartPole
+    from deepra.grid import Grid, GridValue
+
+    dyn = CartPole()
+    grid = Grid.from_bounds([-1.9, -np.pi, -6, -8], [1.9, np.pi, 6, 8], [5, 6, 5, 5], (1,))
+    rng = np.random.default_rng(7)
+    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
+    gv = GridValue(grid, times, torch.tensor(rng.standard_normal((3, *grid.shape))))
+    filt = SafetyFilter(dyn, gv, alpha=5.0, margin=0.05, lookahead_dt=0.01)
+    n = 200
+    x = rng.uniform([-1.5, -3, -5, -7], [1.5, 3, 5, 7], (n, 4))
+    tau, u_nom = rng.uniform(0, 2.0, n), rng.uniform(-1.5, 1.5, (n, 1))
+    out = filt.filter_batch(torch.tensor(x), torch.tensor(tau), torch.tensor(u_nom))
+    for i in range(n):
+        r = filt(x[i], float(tau[i]), u_nom[i])
+        assert bool(out.fallback[i]) == r.fallback
+        np.testing.assert_allclose(out.action[i].numpy(), r.action, atol=1e-12)
+    with pytest.raises(ValueError, match="lookahead_dt"):
+        SafetyFilter(dyn, gv, lookahead_dt=0.0)
