@@ -4,6 +4,7 @@ In one run, on the same states of the cartpole grid value (``problem=cartpole_de
 once and cached; ``--problem`` picks another):
 
 - the closed form (``SafetyFilter(solver="closed_form")``) per call; target <= 50 us;
+- the closed form with the one-step lookahead (``lookahead_dt=0.01``) per call;
 - the cvxpy QP built once with parameters (DPP), OSQP, per call;
 - the baseline of building a fresh cvxpy problem every call (what the authors' filter
   library does), per call, with the same value lookup;
@@ -87,6 +88,7 @@ def main() -> None:
 
     closed = SafetyFilter(problem.dynamics, value, solver="closed_form")
     dpp = SafetyFilter(problem.dynamics, value, solver="cvxpy", cvxpy_solver="OSQP")
+    ahead = SafetyFilter(problem.dynamics, value, solver="closed_form", lookahead_dt=0.01)
     changed = np.mean(
         [closed(s, t, u).intervened for s, t, u in zip(states, taus, u_noms, strict=True)]
     )
@@ -102,6 +104,7 @@ def main() -> None:
         args.rounds,
     )
     few = max(args.calls // 10, 200)
+    t_ahead = per_call(ahead, states, taus, u_noms, few, args.rounds)
     t_dpp = per_call(dpp, states, taus, u_noms, few, args.rounds)
     t_fresh = per_call(
         lambda s, t, u: fresh_cvxpy_filter(closed, s, t, u),
@@ -127,6 +130,7 @@ def main() -> None:
     rows = [
         ("closed form, value lookup included (target <= 50 us)", t_closed),
         ("  of which the GridValue lookup", t_lookup),
+        ("closed form + one-step lookahead (RK4, 5 candidates)", t_ahead),
         ("cvxpy DPP problem built once, OSQP", t_dpp),
         ("cvxpy problem rebuilt every call, OSQP (baseline)", t_fresh),
     ]

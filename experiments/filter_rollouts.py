@@ -75,6 +75,7 @@ def write_table(rows: list[dict], path: Path) -> None:
         "alpha",
         "margin",
         "shift",
+        "lookahead",
         "policy",
         "filter",
         "rollouts",
@@ -96,6 +97,7 @@ def write_table(rows: list[dict], path: Path) -> None:
                     f"{float(r['alpha']):g}",
                     f"{float(r['margin']):g}",
                     f"{float(r['value_shift']):g}",
+                    str(r.get("lookahead_dt") or "off"),
                     str(r["policy"]),
                     "on" if str(r["filtered"]) in ("True", "true", "1") else "off",
                     str(r["rollouts"]),
@@ -113,7 +115,8 @@ def write_table(rows: list[dict], path: Path) -> None:
 
 
 def write_summary(rows: list[dict], path: Path) -> None:
-    """Per problem, alpha, margin and rollout count: totals over the policies (the README table)."""
+    """Per problem, alpha, margin, shift, lookahead and rollout count: totals over the policies
+    (the README table)."""
     groups: dict[tuple, list[int]] = {}
     for r in rows:
         on = str(r["filtered"]) in ("True", "true", "1")
@@ -122,6 +125,7 @@ def write_summary(rows: list[dict], path: Path) -> None:
             f"{float(r['alpha']):g}" if on else "off",
             f"{float(r['margin']):g}" if on else "-",
             f"{float(r['value_shift']):g}",
+            str(r.get("lookahead_dt") or "off") if on else "-",
             int(r["rollouts"]),
         )
         g = groups.setdefault(key, [0, 0, 0, 0, 0, 0, 0])
@@ -137,6 +141,7 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "alpha",
         "margin",
         "shift",
+        "lookahead",
         "policies x rollouts",
         "failures",
         "misses",
@@ -144,9 +149,9 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "fallback steps",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for (prob, alpha, margin, shift, n), g in sorted(groups.items()):
+    for (prob, alpha, margin, shift, ahead, n), g in sorted(groups.items()):
         lines.append(
-            f"| {prob} | {alpha} | {margin} | {shift} | {g[6]} x {n} | {g[1]} / {g[0]} | "
+            f"| {prob} | {alpha} | {margin} | {shift} | {ahead} | {g[6]} x {n} | {g[1]} / {g[0]} | "
             f"{g[2]} / {g[0]} | {100 * g[4] / g[3]:.0f} % | {100 * g[5] / g[3]:.0f} % |"
         )
     path.write_text("\n".join(lines) + "\n")

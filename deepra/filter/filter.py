@@ -195,17 +195,8 @@ class SafetyFilter:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
         u, reason = sol.u, None
         if self.lookahead_dt is not None:
-            t64 = torch.float64
-            act, ok = self._lookahead(
-                torch.as_tensor(x_a, dtype=t64)[None],
-                torch.tensor([tau_f], dtype=t64),
-                torch.tensor([v], dtype=t64),
-                torch.as_tensor(grad, dtype=t64)[None],
-                torch.as_tensor(u, dtype=t64)[None],
-                torch.as_tensor(box_argmax(a, self.lo, self.hi), dtype=t64)[None],
-            )
-            u = act[0].numpy()
-            if not bool(ok[0]):
+            u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, box_argmax(a, self.lo, self.hi))
+            if not ok:
                 reason = "lookahead: no candidate passes the one-step check"
         if u.size == 1:
             change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
@@ -220,6 +211,43 @@ class SafetyFilter:
             reason=reason,
             solve_time_s=elapsed,
         )
+
+    def _lookahead_one(
+        self, x: np.ndarray, tau: float, v: float, p: np.ndarray, u: np.ndarray, u_opt: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """:meth:`_lookahead` for one state in numpy floats (the per-step path): the common
+        case, a QP action that passes, costs one RK4 step and one value lookup."""
+        dyn, dt = self.dynamics, self.lookahead_dt
+        _, _, D0 = dyn.affine_terms(x)
+        s = p if self._additive_d else p @ D0
+        d = self._cd - self._rd * np.sign(s)
+        need = v + dt * (-float(self.alpha(v)) + self._margin_at(v))
+        t1 = -min(max(tau - dt, 0.0), self.horizon)
+        best, best_v = u, -math.inf
+        for w in np.linspace(0.0, 1.0, self.LOOKAHEAD_CANDIDATES + 1):
+            c = u + w * (u_opt - u)
+            v1 = self.value_fn.evaluate_one(self._rk4_one(x, c, d, dt), t1)[0]
+            if v1 >= need:
+                return c, True
+            if v1 > best_v:
+                best, best_v = c, v1
+        return best, False
+
+    def _rk4_one(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float) -> np.ndarray:
+        """One RK4 step of the model at one state, ``u`` and ``d`` held, periodic dims wrapped."""
+
+        def f(z: np.ndarray) -> np.ndarray:
+            f0, G, D = self.dynamics.affine_terms(z)
+            return f0 + G @ u + D @ d
+
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x1 = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        for i in self.dynamics.periodic_dims:
+            x1[i] = (x1[i] + math.pi) % (2 * math.pi) - math.pi
+        return x1
 
     def _lookahead(
         self, x: Tensor, tau: Tensor, v: Tensor, p: Tensor, u: Tensor, u_opt: Tensor
