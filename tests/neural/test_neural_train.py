@@ -135,11 +135,12 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, bound
     assert not res_full["interrupted"] and res_full["iterations"] == 30
 
     part = Trainer(pcfg, cfg, tmp_path / "part")
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when the suite runs in the background
     res_part = part.fit(callback=_interrupt_at(13))
     assert res_part["interrupted"] and res_part["signal"] == "SIGINT"
     assert res_part["iterations"] == 13 and res_part["value"] is None
     assert not (tmp_path / "part" / "value.pt").exists()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is restored
 
     again = Trainer(pcfg, cfg, tmp_path / "part")
     again.resume()
