@@ -184,7 +184,7 @@ def write_learned_vs_grid(rows: list[dict], out: Path) -> bool:
         ("reward_first_10s_last_mean", "reward first 10 s (last episodes)", 1),
         ("intervention_rate_mean", "intervention rate", 3),
         ("fallbacks_per_episode_mean", "fallbacks / episode", 1),
-        ("qp_time_mean_us", "filter time / step (us)", 1),
+        ("qp_time_mean_us", "QP solve time / step (us, value lookup excluded)", 1),
         ("wall_minutes_mean", "wall minutes / run", 1),
     ]
     with (out / "learned_vs_grid.csv").open("w", newline="") as fh:
