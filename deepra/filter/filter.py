@@ -218,39 +218,43 @@ class SafetyFilter:
         """:meth:`_lookahead` for one state in numpy floats (the per-step path): the common
         case, a QP action that passes, costs one RK4 step and one value lookup."""
         dyn, dt = self.dynamics, self.lookahead_dt
-        _, _, D0 = dyn.affine_terms(x)
-        s = p if self._additive_d else p @ D0
+        at_x = dyn.affine_terms(x)  # shared by every candidate's first RK4 stage
+        s = p if self._additive_d else p @ at_x[2]
         d = self._cd - self._rd * np.sign(s)
         need = v + dt * (-float(self.alpha(v)) + self._margin_at(v))
         t1 = -min(max(tau - dt, 0.0), self.horizon)
         best, best_v = u, -math.inf
         for w in np.linspace(0.0, 1.0, self.LOOKAHEAD_CANDIDATES + 1):
             c = u + w * (u_opt - u)
-            v1 = self.value_fn.evaluate_one(self._rk4_one(x, c, d, dt), t1)[0]
+            v1 = self.value_fn.evaluate_one(self._rk4_one(x, at_x, c, d, dt), t1)[0]
             if v1 >= need:
                 return c, True
             if v1 > best_v:
                 best, best_v = c, v1
         return best, False
 
-    def _rk4_one(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float) -> np.ndarray:
-        """One RK4 step of the model at one state, ``u`` and ``d`` held, periodic dims wrapped."""
+    def _rk4_one(
+        self, x: np.ndarray, at_x: tuple, u: np.ndarray, d: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """One RK4 step of the model at one state (``at_x``: its ``(f0, G, D)``), ``u`` and
+        ``d`` held, periodic dims wrapped."""
 
-        def f(z: np.ndarray) -> np.ndarray:
-            f0, G, D = self.dynamics.affine_terms(z)
+        def f(terms: tuple) -> np.ndarray:
+            f0, G, D = terms
             return f0 + G @ u + D @ d
 
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
+        aff = self.dynamics.affine_terms
+        k1 = f(at_x)
+        k2 = f(aff(x + 0.5 * dt * k1))
+        k3 = f(aff(x + 0.5 * dt * k2))
+        k4 = f(aff(x + dt * k3))
         x1 = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         for i in self.dynamics.periodic_dims:
             x1[i] = (x1[i] + math.pi) % (2 * math.pi) - math.pi
         return x1
 
     def _lookahead(
-        self, x: Tensor, tau: Tensor, v: Tensor, p: Tensor, u: Tensor, u_opt: Tensor
+        self, x: Tensor, tau: Tensor, v: Tensor, p: Tensor, u: Tensor, u_opt: Tensor, extra: Tensor
     ) -> tuple[Tensor, Tensor]:
         """The first action on the segment from ``u`` to ``u_opt`` whose RK4 step passes the
         discrete-time condition, per row of the batch, and whether one did."""
@@ -272,10 +276,6 @@ class SafetyFilter:
         )
         t1 = -(tau - dt).clamp(min=0.0, max=self.horizon)
         v1 = self.value_fn.value(x1, t1.repeat_interleave(rep, 0)).to(x.dtype).reshape(bsz, rep)
-        if self.margin_band is None:
-            extra = torch.full_like(v, self.margin)
-        else:
-            extra = self.margin * (1 - v / self.margin_band).clamp(0, 1)
         need = v + dt * (-self.alpha(v) + extra)
         ok = v1 >= need[:, None]
         pick = torch.where(ok.any(-1), ok.to(torch.int8).argmax(-1), v1.argmax(-1))
@@ -378,7 +378,8 @@ class SafetyFilter:
         u = torch.where(fallback.unsqueeze(-1), u_opt, u)
         if self.lookahead_dt is not None and bool((~fallback).any()):
             i = (~fallback).nonzero().squeeze(-1)
-            act, ok = self._lookahead(x[i], tau[i], v[i], p[i], u[i], u_opt[i])
+            extra_i = extra[i] if torch.is_tensor(extra) else torch.full_like(v[i], extra)
+            act, ok = self._lookahead(x[i], tau[i], v[i], p[i], u[i], u_opt[i], extra_i)
             u = u.index_put((i,), act)
             fallback = fallback.index_put((i,), ~ok)
         au = (a * u).sum(-1)

@@ -417,15 +417,21 @@ def test_batched_projection_is_the_scalar_closed_form(batch):
             np.testing.assert_allclose(u[i].numpy(), sol.u, atol=1e-9)
 
 
-def test_batched_filter_matches_single_calls_on_a_cartpole_grid_value():
+def _random_cartpole_grid_value(seed: int):
+    """The cartpole with a coarse grid value of random numbers (a rough V: every branch of
+    the filter runs), and the generator that drew it."""
     from deepra.dynamics import CartPole
     from deepra.grid import Grid, GridValue
 
-    dyn = CartPole()
     grid = Grid.from_bounds([-1.9, -np.pi, -6, -8], [1.9, np.pi, 6, 8], [5, 6, 5, 5], (1,))
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
     gv = GridValue(grid, times, torch.tensor(rng.standard_normal((3, *grid.shape))))
+    return CartPole(), gv, rng
+
+
+def test_batched_filter_matches_single_calls_on_a_cartpole_grid_value():
+    dyn, gv, rng = _random_cartpole_grid_value(5)
     filt = SafetyFilter(dyn, gv, alpha=5.0, margin=0.05)
     n = 300
     x = rng.uniform([-2, -4, -7, -9], [2, 4, 7, 9], (n, 4))
@@ -518,14 +524,7 @@ def test_lookahead_takes_the_first_action_that_passes_the_exact_one_step_check(m
 
 
 def test_lookahead_batch_matches_single_calls_on_a_cartpole_grid_value():
-    from deepra.dynamics import CartPole
-    from deepra.grid import Grid, GridValue
-
-    dyn = CartPole()
-    grid = Grid.from_bounds([-1.9, -np.pi, -6, -8], [1.9, np.pi, 6, 8], [5, 6, 5, 5], (1,))
-    rng = np.random.default_rng(7)
-    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
-    gv = GridValue(grid, times, torch.tensor(rng.standard_normal((3, *grid.shape))))
+    dyn, gv, rng = _random_cartpole_grid_value(7)
     filt = SafetyFilter(dyn, gv, alpha=5.0, margin=0.05, lookahead_dt=0.01)
     n = 200
     x = rng.uniform([-1.5, -3, -5, -7], [1.5, 3, 5, 7], (n, 4))
