@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: install test demo bench solve-grid lint format clean refine rollouts train-value train-agent reproduce
+.PHONY: install test demo bench solve-grid lint format clean refine rollouts train-value train-agent evaluate-agent reproduce
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -41,11 +41,17 @@ train-value: $(STAMP)
 train-agent: $(STAMP)
 	$(BIN)/python experiments/train_agent.py $(ARGS)
 
-# The paper's four methods and the learned-value arm x 3 seeds at the issue's CPU size
-# (conf/experiment/reproduce_cpu.yaml; ~2.5 h on 2 cores) as one Hydra multirun (joblib
-# locally; hydra/launcher=slurm on a cluster), then Table 1 and Figs. 3-4 from its CSVs.
+evaluate-agent: $(STAMP)
+	$(BIN)/python experiments/evaluate_agent.py $(ARGS)
+
+# The paper's four methods and the learned-value arm x 3 seeds at the issue's CPU size as two
+# Hydra multiruns into one sweep dir (joblib locally; hydra/launcher=slurm on a cluster):
+# conf/experiment/reproduce_cpu.yaml (SAC, SAC-CBF, learned; the authors' grid) and
+# reproduce_cpu_racbf.yaml (the RACBF arms; the resolved grid). ~2.5 h on 2 cores, plus a
+# one-time ~20 min solve of each grid value. Then Table 1 and Figs. 3-4 from the CSVs.
 reproduce: $(STAMP)
 	$(BIN)/python experiments/train_agent.py --multirun +experiment=reproduce_cpu $(ARGS)
+	$(BIN)/python experiments/train_agent.py --multirun +experiment=reproduce_cpu_racbf $(ARGS)
 	$(BIN)/python experiments/aggregate.py multirun/reproduce
 
 bench: $(STAMP)

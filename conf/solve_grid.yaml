@@ -23,6 +23,9 @@ solver:
 
 # Output slices, evenly spaced over [-horizon, 0] (t = 0 is the deadline).
 n_times: 101
+# Extra slices over the last `span` seconds, `n_times` of them evenly spaced (null: none):
+# the filter interpolates V and dV/dt in time, and near the deadline 0.1 s is too coarse.
+dense_end: null
 
 # Where solved grids are cached (keyed by a hash of problem, grid, times and solver).
 # A relative path is taken relative to the directory the command was started from.

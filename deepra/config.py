@@ -45,7 +45,9 @@ def check_keys(cfg: Mapping[str, Any], known: set[str], where: str) -> None:
 
 # The top-level keys of conf/solve_grid.yaml, which every app that solves or loads a grid
 # value takes in through its defaults list.
-SOLVE_GRID_KEYS = frozenset({"problem", "solver", "n_times", "cache_dir", "progress", "figure"})
+SOLVE_GRID_KEYS = frozenset(
+    {"problem", "solver", "n_times", "dense_end", "cache_dir", "progress", "figure"}
+)
 
 VALUE_SOURCES = ("grid", "neural")
 
@@ -71,7 +73,13 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
         from deepra.grid.io import solve_from_config
 
         value, path, cached = solve_from_config(cfg, Path(base_dir))
-        return value, f"grid {path} ({'cached' if cached else 'solved now'})"
+        where = f"grid {path} ({'cached' if cached else 'solved now'})"
+        end = value.metadata.get("dense_end")
+        if end:
+            where += (
+                f", its last {end['span']:g} s from {end['artifact']} ({end['n_times']} slices)"
+            )
+        return value, where
     if source == "neural":
         if not vcfg.get("path"):
             raise ValueError("value.source=neural needs value.path (a trained network file)")

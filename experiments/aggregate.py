@@ -74,6 +74,10 @@ def methods_in_order(runs: dict) -> list[str]:
     return [m for m in ORDER if m in found] + sorted(found - set(ORDER))
 
 
+def _nanmean(x: np.ndarray) -> float:
+    return float(np.nanmean(x)) if np.isfinite(x).any() else math.nan
+
+
 def _mean_std(values: list[float]) -> tuple[float, float]:
     a = np.asarray(values, dtype=np.float64)
     a = a[np.isfinite(a)]
@@ -99,7 +103,8 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
         fallbacks = [float(np.nanmean(_col(r, "fallbacks"))) for r in per]
         r10 = [float(np.nanmean(_col(r, "reward_first_10s"))) for r in per]
         r10_last = [float(np.nanmean(_col(r[-last:], "reward_first_10s"))) for r in per]
-        qp = [float(np.nanmean(_col(r, "qp_time_mean_s"))) for r in per]
+        # plain SAC has no filter: an all-NaN column is NaN, not a warning
+        qp = [_nanmean(_col(r, "qp_time_mean_s")) for r in per]
         wall = [float(np.nanmax(_col(r, "wall_s"))) / 60.0 for r in per]
         mu, sd = _mean_std(unsafe)
         n_ep = [len(r) for r in per]

@@ -35,6 +35,7 @@ TOP_LEVEL_KEYS = {
     "truth",
     "solver",
     "n_times",
+    "dense_end",
     "cache_dir",
     "progress",
     "eval",

@@ -22,12 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import hydra
-import torch
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, resolve_path, run_app
 from deepra.grid.grid import Grid
-from deepra.grid.io import solve_cached
+from deepra.grid.io import solve_to_deadline
 from deepra.grid.solver import SolverSettings
 from deepra.plotting import plot_figure_config
 from deepra.problem import problem_from_config
@@ -67,20 +66,35 @@ def run(
     problem = problem_from_config(problem_cfg)  # validates before any solving
     grid = Grid.from_config(problem_cfg["grid"], problem.dynamics.periodic_dims)
     settings = solver_settings(plain["solver"])
-    n_times = int(plain["n_times"])
-    if n_times < 2:
-        raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n_times}")
-    times = torch.linspace(-problem.horizon, 0.0, n_times, dtype=torch.float64).tolist()
+    late = [t for t in fig_cfg["slice_times"] if not -problem.horizon <= float(t) <= 0]
+    if late:  # before the solve, not after it
+        raise ValueError(
+            f"figure.slice_times {late} lie outside the problem's [-{problem.horizon:g}, 0]"
+        )
 
     name = problem_cfg.get("name", type(problem.dynamics).__name__)
     mode, horizon = problem.mode.value, problem.horizon
     print(f"[solve_grid] problem {name}: {problem.dynamics!r}, mode {mode}, horizon {horizon:g} s")
-    print(f"[solve_grid] grid {grid.describe()} = {grid.num_nodes:,} nodes; {n_times} output times")
+    print(
+        f"[solve_grid] grid {grid.describe()} = {grid.num_nodes:,} nodes; {plain['n_times']} output times"
+        + (
+            f" + {plain['dense_end']['n_times']} over the last {plain['dense_end']['span']:g} s"
+            if plain.get("dense_end")
+            else ""
+        )
+    )
     sys.stdout.flush()
     t0 = time.perf_counter()
-    value, path, was_cached = solve_cached(
-        problem_cfg, grid, times, settings, cache_dir, progress=bool(plain["progress"])
+    value, path, was_cached = solve_to_deadline(
+        problem_cfg,
+        grid,
+        plain["n_times"],
+        plain.get("dense_end"),
+        settings,
+        cache_dir,
+        progress=bool(plain["progress"]),
     )
+    n_times = value.times.numel()
     wall = time.perf_counter() - t0
     (output_dir / "artifact.txt").write_text(f"{path.resolve()}\n")
 

@@ -37,6 +37,7 @@ TOP_LEVEL_KEYS = {
     "truth",
     "solver",
     "n_times",
+    "dense_end",
     "cache_dir",
     "eval",
     "figure",

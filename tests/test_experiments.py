@@ -163,3 +163,16 @@ def test_resolved_cartpole_config_is_the_paper_problem_on_another_grid():
     assert grid.shape == (51, 51, 51, 51) and grid.periodic_dims == (1,)
     # the target's xdot half-width 0.1 spans more than one cell, unlike the paper's 0.4 spacing
     assert grid.axes[2].min_spacing() < 0.15 and grid.axes[3].min_spacing() < 0.2
+
+
+def test_solve_grid_refuses_slice_times_outside_the_horizon_before_solving(tmp_path):
+    cfg = _compose([*TINY, f"cache_dir={tmp_path / 'cache'}", "figure.slice_times=[-0.5,-2.0]"])
+    with pytest.raises(ValueError, match=r"slice_times \[-2.0\] lie outside"):
+        load_experiment("solve_grid").run(cfg, tmp_path / "run")
+    assert not (tmp_path / "cache").exists() or not any((tmp_path / "cache").glob("*.pt"))
+
+
+def test_solve_grid_dense_end_adds_the_slices(tmp_path):
+    cfg = _compose([*TINY, f"cache_dir={tmp_path / 'cache'}", "dense_end={span:0.2,n_times:5}"])
+    summary = load_experiment("solve_grid").run(cfg, tmp_path / "run")
+    assert summary["times"] == 5 + 4  # t = 0 is shared

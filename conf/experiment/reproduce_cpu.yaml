@@ -1,9 +1,12 @@
 # @package _global_
-# The issue-sized CPU sweep behind experiments/results/reproduce_cpu100k/ (`make reproduce`):
-# the paper's 51^4, 10 s grid values (tube for RACBF, avoid for CBF), 2x256 networks and
-# batch 256 (agent=cpu), 100k environment steps (67 episodes of 15 s), 3 seeds, and the
-# filter margin 0.2 (experiments/results/sac_margin/: 0.5 freezes the agent, 0 lets ~25 %
-# of episodes fail). One run takes ~17 min on one CPU thread; joblib runs 2 at a time.
+# The issue-sized CPU sweep behind experiments/results/reproduce_cpu100k/ (`make reproduce`),
+# part 1 of 2: plain SAC, SAC-CBF and the learned-value arm on the authors' uniform 51^4,
+# 10 s grid (the avoid value for CBF). Part 2, reproduce_cpu_racbf.yaml, runs the two
+# reach-avoid arms on the grid that resolves the target. Both: 2x256 networks and batch 256
+# (agent=cpu), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin 0.2
+# (experiments/results/sac_margin/: 0.5 freezes the agent, 0 lets ~25 % of episodes fail).
+# Part 2 adds the one-step lookahead (filter.lookahead_dt); these arms were run without it.
+# One run takes ~17 min on one CPU thread; joblib runs 2 at a time.
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu
 train:
@@ -17,5 +20,5 @@ hydra:
   sweeper:
     params:
       problem: cartpole   # a group choice (the primary config's default is cartpole_demo)
-      method: sac,sac_cbf,sac_racbf,sac_racbf_noreset,sac_racbf_learned
+      method: sac,sac_cbf,sac_racbf_learned
       train.seed: 13,23,33

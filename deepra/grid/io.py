@@ -42,6 +42,17 @@ def _canonical(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
 
 
+DENSE_END_KEYS = frozenset({"span", "n_times"})
+
+
+def output_times(horizon: float, n_times: int) -> list[float]:
+    """``n_times`` slices evenly over ``[-horizon, 0]`` (the apps' ``n_times``)."""
+    n = int(n_times)
+    if n < 2:
+        raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n_times}")
+    return torch.linspace(-float(horizon), 0.0, n, dtype=torch.float64).tolist()
+
+
 def config_hash(
     problem_cfg: Mapping[str, Any], grid: Grid, times: Sequence[float], settings: SolverSettings
 ) -> str:
@@ -157,11 +168,60 @@ def solve_cached(
         return value, path, False
 
 
+def solve_to_deadline(
+    problem_cfg: Mapping[str, Any],
+    grid: Grid,
+    n_times: int,
+    dense_end: Mapping[str, Any] | None,
+    settings: SolverSettings,
+    cache_dir: str | os.PathLike,
+    progress: bool = True,
+) -> tuple[GridValue, Path, bool]:
+    """``n_times`` slices over the whole horizon and, with ``dense_end = {span, n_times}``,
+    that many over the last ``span`` seconds; returns ``(value, path, was_cached)`` of the
+    long solve.
+
+    The filter reads ``V`` and ``dV/dt`` linearly between slices, and near the deadline,
+    where the reach set closes in on the target, 0.1 s between slices blurs it. The dense
+    end is a second solve of the same problem over ``span`` seconds from the same terminal
+    value (the same PDE, so the same answer up to where the integrator's steps fall),
+    spliced in by :func:`deepra.grid.value.splice_end`. Both solves are cached, and the long
+    one is the cache entry every other user of the problem shares.
+    """
+    from deepra.config import check_keys
+    from deepra.grid.value import splice_end
+
+    horizon = float(problem_cfg["horizon"])
+    times = output_times(horizon, n_times)
+    if dense_end is not None:  # checked before the long solve, not after it
+        dense_end = dict(dense_end)
+        check_keys(dense_end, DENSE_END_KEYS, "dense_end")
+        span, m = float(dense_end["span"]), int(dense_end["n_times"])
+        if not (0 < span <= horizon):
+            raise ValueError(f"dense_end.span must be in (0, horizon = {horizon:g}], got {span}")
+        if m < 2:
+            raise ValueError(f"dense_end.n_times must be at least 2, got {m}")
+    value, path, cached = solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
+    if dense_end is None:
+        return value, path, cached
+    end, end_path, end_cached = solve_cached(
+        dict(problem_cfg, horizon=span),
+        grid,
+        output_times(span, m),
+        settings,
+        cache_dir,
+        progress,
+    )
+    spliced = splice_end(value, end)
+    spliced.metadata["dense_end"] = {"span": span, "n_times": m, "artifact": str(end_path)}
+    return spliced, path, cached and end_cached
+
+
 def solve_from_config(
     cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
 ) -> tuple[GridValue, Path, bool]:
     """The cached grid value an app config names: its ``problem`` (with a ``grid`` node),
-    ``solver``, ``n_times`` and ``cache_dir`` (relative to ``base_dir``), as
+    ``solver``, ``n_times``, ``dense_end`` (optional) and ``cache_dir`` (relative to ``base_dir``), as
     ``experiments/solve_grid.py`` solves it, so every app shares one cache entry."""
     from dataclasses import fields
 
@@ -175,15 +235,12 @@ def solve_from_config(
     problem = problem_from_config(pcfg)
     grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
     check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
-    n = int(cfg["n_times"])
-    if n < 2:
-        raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n}")
-    times = torch.linspace(-problem.horizon, 0.0, n, dtype=torch.float64).tolist()
     show = bool(cfg.get("progress", True)) if progress is None else progress
-    return solve_cached(
+    return solve_to_deadline(
         pcfg,
         grid,
-        times,
+        cfg["n_times"],
+        cfg.get("dense_end"),
         SolverSettings(**cfg["solver"]),
         resolve_path(cfg["cache_dir"], base_dir),
         progress=show,

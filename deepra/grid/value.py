@@ -167,6 +167,30 @@ class GridValue(ValueFunction):
         return f"GridValue({self.grid.describe()}, {self.times.numel()} times over [{-self.horizon:g}, 0])"
 
 
+def splice_end(value: GridValue, end: GridValue) -> GridValue:
+    """``value`` with its slices over ``end``'s horizon replaced by ``end``'s (a solve of the
+    same problem on the same grid over the last seconds, with denser slices)."""
+    if value.grid.to_config() != end.grid.to_config():
+        raise ValueError(
+            f"cannot splice values on different grids: {value.grid.describe()} and "
+            f"{end.grid.describe()}"
+        )
+    if end.horizon > value.horizon or float(end.times[-1]) != float(value.times[-1]):
+        raise ValueError(
+            f"the end value must cover [-h, 0] with h <= {value.horizon:g}; it covers "
+            f"[{float(end.times[0]):g}, {float(end.times[-1]):g}]"
+        )
+    keep = value.times < float(end.times[0]) - 1e-9
+    values = torch.cat([value.values[keep], end.values.to(value.values.dtype)])
+    return GridValue(
+        value.grid,
+        torch.cat([value.times[keep], end.times]),
+        values,
+        problem=value.problem,
+        metadata=dict(value.metadata),
+    )
+
+
 class _OneState:
     """Precomputed tables for :meth:`GridValue.evaluate_one` (about 20 us per call).
 

@@ -240,6 +240,7 @@ def load_truth(
     n_times: int,
     cache_dir: Any,
     progress: bool,
+    dense_end: Mapping[str, Any] | None = None,
 ) -> tuple[ValueFunction | None, str]:
     """The reference value function a config names, and a description of where it came from.
 
@@ -250,7 +251,7 @@ def load_truth(
     from dataclasses import fields
 
     from deepra.grid.grid import Grid
-    from deepra.grid.io import load, solve_cached
+    from deepra.grid.io import load, solve_to_deadline
     from deepra.grid.solver import SolverSettings
     from deepra.problem import problem_from_config
 
@@ -271,13 +272,16 @@ def load_truth(
     unknown = set(solver_cfg) - known
     if unknown:
         raise ValueError(f"unknown key(s) {sorted(unknown)} in solver; known: {sorted(known)}")
-    if int(n_times) < 2:
-        raise ValueError(f"n_times must be at least 2, got {n_times}")
     problem = problem_from_config(problem_cfg)
     grid = Grid.from_config(problem_cfg["grid"], problem.dynamics.periodic_dims)
-    times = torch.linspace(-problem.horizon, 0.0, int(n_times), dtype=torch.float64).tolist()
-    value, path, _ = solve_cached(
-        problem_cfg, grid, times, SolverSettings(**dict(solver_cfg)), cache_dir, progress=progress
+    value, path, _ = solve_to_deadline(
+        problem_cfg,
+        grid,
+        n_times,
+        dense_end,
+        SolverSettings(**dict(solver_cfg)),
+        cache_dir,
+        progress=progress,
     )
     return value, str(path)
 
@@ -290,7 +294,13 @@ def truth_and_evaluator(
     ``train_value`` and ``evaluate_value`` both need them."""
     pcfg = app_cfg["problem"]
     truth, truth_from = load_truth(
-        app_cfg["truth"], pcfg, app_cfg["solver"], app_cfg["n_times"], cache_dir, progress
+        app_cfg["truth"],
+        pcfg,
+        app_cfg["solver"],
+        app_cfg["n_times"],
+        cache_dir,
+        progress,
+        app_cfg.get("dense_end"),
     )
     evaluator = evaluator_from_config(truth, problem, pcfg, app_cfg["eval"], app_cfg["figure"])
     return truth, truth_from, evaluator

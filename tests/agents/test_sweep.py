@@ -59,29 +59,53 @@ def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
 
 
 @pytest.mark.parametrize(
-    "experiment, steps, margin, seeds",
-    [("reproduce_cpu", 100_000, 0.2, 3), ("reproduce_paper", 200_000, 0.0, 5)],
+    "experiment, steps, margin, seeds, methods, problem",
+    [
+        ("reproduce_cpu", 100_000, 0.2, 3, ["sac", "sac_cbf", "sac_racbf_learned"], "cartpole"),
+        (
+            "reproduce_cpu_racbf",
+            100_000,
+            0.2,
+            3,
+            ["sac_racbf", "sac_racbf_noreset"],
+            "cartpole_resolved",
+        ),
+        (
+            "reproduce_paper",
+            200_000,
+            0.0,
+            5,
+            ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset", "sac_racbf_learned"],
+            "cartpole",
+        ),
+    ],
 )
-def test_reproduce_experiments_compose_every_job(experiment, steps, margin, seeds):
+def test_reproduce_experiments_compose_every_job(
+    experiment, steps, margin, seeds, methods, problem
+):
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
-        sweep = compose(
+        hcfg = compose(
             "train_agent", overrides=[f"+experiment={experiment}"], return_hydra_config=True
-        ).hydra.sweeper.params
+        ).hydra
+        sweep = hcfg.sweeper.params
         assert len(str(sweep["train.seed"]).split(",")) == seeds
+        assert str(sweep["method"]).split(",") == methods
+        if experiment.startswith("reproduce_cpu"):  # make reproduce: both parts, one sweep dir
+            assert hcfg.sweep.dir == "multirun/reproduce"
         fixed = [f"{k}={v}" for k, v in sweep.items() if k not in ("method", "train.seed")]
-        methods = str(sweep["method"]).split(",")
-        assert methods[:4] == ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset"]
         for m in methods:
             cfg = compose(
                 "train_agent", overrides=[f"+experiment={experiment}", *fixed, f"method={m}"]
             )
-            assert cfg.method.name == m and cfg.problem.name == "cartpole"
+            assert cfg.method.name == m and cfg.problem.name == problem
             assert cfg.train.total_steps == steps and cfg.filter.margin == margin
             assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
+            if experiment == "reproduce_cpu_racbf":  # dense slices before the deadline
+                assert cfg.dense_end.span == 0.5 and cfg.dense_end.n_times == 101
             if cfg.value.source == "neural":  # the learned arm's network is in the repository
                 assert (ROOT / cfg.value.path).is_file()
     GlobalHydra.instance().clear()

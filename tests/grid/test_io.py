@@ -226,3 +226,74 @@ def test_config_hash_depends_on_what_matters():
     assert h != config_hash(DI, GRID, [-0.4, 0.0], FAST)
     assert h != config_hash(DI, GRID, times, SolverSettings(compile=False, dtype="float32"))
     assert not math.isnan(float(int(h, 16)))
+
+
+def test_dense_end_is_checked_before_any_solve(tmp_path, monkeypatch):
+    monkeypatch.setattr(gio, "solve", lambda *a, **k: pytest.fail("solved before the check"))
+    call = lambda dense: gio.solve_to_deadline(  # noqa: E731
+        DI, GRID, 3, dense, FAST, tmp_path, progress=False
+    )
+    with pytest.raises(ValueError, match=r"dense_end.span must be in \(0, horizon = 0.5\]"):
+        call({"span": 2.0, "n_times": 5})
+    with pytest.raises(ValueError, match="dense_end.n_times must be at least 2"):
+        call({"span": 0.2, "n_times": 1})
+    with pytest.raises(ValueError, match="unknown key.*'seconds'"):
+        call({"seconds": 0.2, "n_times": 5})
+    with pytest.raises(ValueError, match="n_times must be at least 2"):
+        gio.solve_to_deadline(DI, GRID, 1, None, FAST, tmp_path, progress=False)
+
+
+def test_splice_end_refuses_other_grids_and_longer_ends():
+    from deepra.grid.value import splice_end
+
+    v = make_value()
+    other = GridValue(
+        Grid.from_bounds([-1.5, -2.0], [1.5, 2.0], [11, 11]),
+        v.times,
+        torch.zeros(3, 11, 11),
+    )
+    with pytest.raises(ValueError, match="different grids"):
+        splice_end(v, other)
+    longer = GridValue(GRID, torch.tensor([-1.0, 0.0]), torch.zeros(2, *GRID.shape))
+    with pytest.raises(ValueError, match="must cover"):
+        splice_end(v, longer)
+
+
+def test_dense_end_slices_fix_the_time_interpolation_near_the_deadline(tmp_path):
+    """The double integrator's tube value, V = max(x - 1, x + v tau + tau^2 / 2 - 1), is
+    quadratic in the time-to-go: read between slices 0.5 s apart it is off by ~1e-2 at
+    tau = 0.05; with dense slices over the last 0.2 s it is the analytic value."""
+    cfg = {
+        "problem": {
+            "dynamics": {"name": "double_integrator", "u_max": 1.0, "disturbance": 0.0},
+            "target": {"type": "box", "lo": [1.0, None], "hi": [1000.0, None]},
+            "failure": {
+                "type": "complement",
+                "set": {"type": "box", "lo": [-100.0, -100.0], "hi": [100.0, 100.0]},
+            },
+            "horizon": 1.0,
+            "mode": "tube",
+            "grid": {"lo": [-3.0, -2.5], "hi": [3.0, 2.5], "shape": [41, 41]},
+        },
+        "solver": {"compile": False, "dtype": "float64", "device": "cpu"},
+        "n_times": 3,
+        "cache_dir": str(tmp_path),
+        "dense_end": None,
+    }
+    coarse, _, _ = gio.solve_from_config(cfg, tmp_path, progress=False)
+    dense, _, _ = gio.solve_from_config(
+        dict(cfg, dense_end={"span": 0.2, "n_times": 5}), tmp_path, progress=False
+    )
+    # [-1, -0.5] from the long solve, then the second solve's 5 slices over [-0.2, 0]
+    assert dense.times.tolist() == pytest.approx([-1.0, -0.5, -0.2, -0.15, -0.1, -0.05, 0.0])
+    assert dense.metadata["dense_end"]["n_times"] == 5
+    # the two solves agree where both have a slice (t = 0 is the terminal value itself)
+    torch.testing.assert_close(dense.values[-1], coarse.values[-1])
+    # states where the analytic V is the smooth branch x + v tau + tau^2/2 - 1
+    x = torch.tensor([[0.0, 0.5], [0.3, 1.0], [-0.5, 0.8]], dtype=torch.float64)
+    tau = 0.05
+    exact = x[:, 0] + x[:, 1] * tau + tau**2 / 2 - 1
+    err_coarse = (coarse.evaluate(x, -tau).value - exact).abs().max()
+    err_dense = (dense.evaluate(x, -tau).value - exact).abs().max()
+    assert err_coarse > 5e-3, err_coarse
+    assert err_dense < 1e-3, err_dense

@@ -1,0 +1,25 @@
+# A trained actor behind a safety filter, without learning: compare filter settings on the
+# same fixed policy and the same start states.
+#
+#   python experiments/evaluate_agent.py evaluate.actor=<run dir>/actor.pt method=sac_racbf \
+#       problem=cartpole_resolved filter.margin=0.2 filter.lookahead_dt=0.01
+#
+# Everything but `evaluate` is train_agent's config (conf/train_agent.yaml): the method, the
+# value function, the filter and the env are taken from it, not from the actor's run; only
+# the network size comes from the actor file.
+defaults:
+  - train_agent
+  - _self_
+
+evaluate:
+  actor: null            # <train_agent run dir>/actor.pt (required)
+  episodes: 30           # whole 15 s episodes
+  seed: 0                # start states (env) and action noise (torch)
+  deterministic: false   # true: the squashed mean action; false: sampled, as in training
+
+hydra:
+  run:
+    dir: outputs/evaluate_agent/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/evaluate_agent/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

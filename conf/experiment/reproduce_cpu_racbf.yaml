@@ -1,0 +1,32 @@
+# @package _global_
+# `make reproduce`, part 2 of 2: SAC-RACBF and SAC-RACBF-noreset with the settings of
+# reproduce_cpu.yaml plus the one-step lookahead (filter.lookahead_dt = the 0.01 s control
+# period: each action checked with one RK4 step of the model), on the value that can bring
+# the cart back to base on time:
+# - cartpole_resolved: the authors' 51^4 nodes with the velocity axes packed around 0, so
+#   the target's |xdot| <= 0.1 and |thetadot| <= 0.25 span several cells (on the uniform
+#   grid they are narrower than one 0.4-wide cell);
+# - dense_end: the last 0.5 s from a second solve with 101 slices (0.005 s apart, against
+#   0.1 s), because the filter reads V and dV/dt linearly between slices and the reach set
+#   closes in on the target fastest there.
+# With the final actors of the authors'-grid runs, these two changes took the episodes that
+# end in the target from 0 to 93-100 % (README, "Back to base on time").
+#
+#   python experiments/train_agent.py --multirun +experiment=reproduce_cpu_racbf
+train:
+  total_steps: 100000
+filter:
+  margin: 0.2
+  lookahead_dt: 0.01
+dense_end:
+  span: 0.5
+  n_times: 101
+
+hydra:
+  sweep:
+    dir: multirun/reproduce
+  sweeper:
+    params:
+      problem: cartpole_resolved
+      method: sac_racbf,sac_racbf_noreset
+      train.seed: 13,23,33

@@ -1,0 +1,80 @@
+"""A trained actor behind a safety filter, without learning (conf/evaluate_agent.yaml).
+
+    python experiments/evaluate_agent.py evaluate.actor=<run dir>/actor.pt \\
+        method=sac_racbf problem=cartpole_resolved filter.lookahead_dt=0.01
+
+Writes ``episodes.csv`` (one row per episode: unsafe, final state in the target, the final
+distance to the target per state, reward, filter interventions and fallbacks) and
+``summary.json`` into the Hydra run dir, and prints the summary.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from deepra.agents.evaluate import evaluate, summarize
+from deepra.agents.train import TOP
+from deepra.config import check_keys, original_cwd, resolve_path, run_app
+
+EVALUATE = {"actor", "episodes", "seed", "deterministic"}
+
+
+def run(
+    cfg: DictConfig | Mapping[str, Any],
+    output_dir: str | os.PathLike,
+    base_dir: str | os.PathLike | None = None,
+) -> dict:
+    """The app's logic: evaluate, write the CSV and the summary, return the summary."""
+    plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    plain.pop("hydra", None)
+    check_keys(plain, TOP | {"evaluate"}, "the evaluate_agent config")
+    ecfg = plain.pop("evaluate")
+    check_keys(ecfg, EVALUATE, "evaluate")
+    if not ecfg.get("actor"):
+        raise ValueError("evaluate.actor is required: the actor.pt of a train_agent run")
+    base_dir = Path(base_dir) if base_dir is not None else original_cwd()
+    actor = resolve_path(ecfg["actor"], base_dir)
+    rows = evaluate(
+        plain,
+        actor,
+        int(ecfg["episodes"]),
+        int(ecfg["seed"]),
+        bool(ecfg["deterministic"]),
+        base_dir,
+        progress=bool(plain.get("progress", False)),
+    )
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "episodes.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary = {"actor": str(actor), "method": plain["method"]["name"], **summarize(rows)}
+    summary["problem"] = plain["problem"].get("name")
+    summary["filter"] = plain["filter"]
+    summary["dense_end"] = plain.get("dense_end")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"[evaluate_agent] {summary['method']} on {summary['problem']}, {summary['episodes']} "
+        f"episodes: {summary['pct_unsafe']:.1f} % unsafe, {summary['pct_in_target']:.1f} % "
+        f"in target, 10 s reward {summary['reward_first_10s']:.1f}, "
+        f"{summary['fallbacks_per_episode']:.0f} fallbacks per episode"
+    )
+    return summary
+
+
+@hydra.main(config_path="../conf", config_name="evaluate_agent", version_base=None)
+def main(cfg: DictConfig) -> None:
+    run_app(run, cfg)
+
+
+if __name__ == "__main__":
+    main()

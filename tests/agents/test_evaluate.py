@@ -1,0 +1,107 @@
+"""A trained actor behind a filter, without learning (deepra.agents.evaluate)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+from agent_helpers import TINY, tiny_config
+from reference import load_experiment
+
+from deepra.agents.evaluate import evaluate, load_actor
+from deepra.agents.sac import SAC, SACConfig
+from deepra.config import app_config
+from deepra.envs.cartpole_env import CartpoleSwingupEnv
+
+TRAIN = load_experiment("train_agent")
+APP = load_experiment("evaluate_agent")
+
+
+@pytest.fixture(scope="module")
+def actor_file(tmp_path_factory, grid_cache):
+    out = tmp_path_factory.mktemp("trained")
+    TRAIN.run(tiny_config(grid_cache), out)
+    return out / "actor.pt"
+
+
+def eval_config(cache_dir, actor, *overrides, method="sac_cbf"):
+    return app_config(
+        "evaluate_agent",
+        [
+            f"method={method}",
+            *TINY,
+            f"cache_dir={cache_dir}",
+            f"evaluate.actor={actor}",
+            "evaluate.episodes=3",
+            *overrides,
+        ],
+    )
+
+
+def test_app_writes_episodes_and_summary(grid_cache, actor_file, tmp_path):
+    summary = APP.run(eval_config(grid_cache, actor_file), tmp_path)
+    with (tmp_path / "episodes.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["episode"]) for r in rows] == [0, 1, 2]
+    for r in rows:  # in the target at the end exactly when no coordinate is outside it
+        dist = [float(r[f"dist_{n}"]) for n in ("x", "theta", "xdot", "thetadot")]
+        assert int(r["in_target_final"]) == int(max(dist) == 0)
+        assert int(r["unsafe"]) == int(int(r["unsafe_steps"]) > 0)
+    assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 3
+    assert summary["pct_in_target"] == pytest.approx(
+        100 * np.mean([int(r["in_target_final"]) for r in rows])
+    )
+
+
+def test_unfiltered_deterministic_episode_is_the_actor_in_the_env(grid_cache, actor_file):
+    """The same episode by hand: the file's actor through SAC.act, then env.step."""
+    cfg = eval_config(grid_cache, actor_file, method="sac")
+    cfg.pop("evaluate")
+    rows = evaluate(cfg, actor_file, 2, seed=5, deterministic=True)
+    assert all(r["interventions"] == 0 and r["fallbacks"] == 0 for r in rows)
+
+    state = torch.load(actor_file, weights_only=False)
+    env = CartpoleSwingupEnv(config=dict(cfg["env"]))
+    agent = SAC(5, 1, SACConfig.from_config(state["config"]["agent"]))
+    agent.actor.load_state_dict(state["actor"])
+    obs, _ = env.reset(seed=5)
+    for row in rows:
+        ret, done = 0.0, False
+        while not done:
+            obs, reward, term, trunc, info = env.step(agent.act(obs, deterministic=True))
+            ret += reward
+            done = term or trunc
+        assert row["return"] == pytest.approx(ret, rel=1e-9)
+        assert row["in_target_final"] == int(info["in_target"])
+        obs, _ = env.reset()
+
+
+def test_same_seed_same_episodes_and_the_filter_acts(grid_cache, actor_file):
+    cfg = eval_config(grid_cache, actor_file, "filter.margin=2.0")
+    cfg.pop("evaluate")
+    a = evaluate(cfg, actor_file, 2, seed=1)
+    b = evaluate(cfg, actor_file, 2, seed=1)
+    assert a == b
+    assert sum(r["interventions"] for r in a) > 0  # a large margin: the filter changes actions
+
+
+def test_bad_actor_files_and_missing_actor(grid_cache, tmp_path):
+    with pytest.raises(FileNotFoundError, match="no actor file"):
+        load_actor(tmp_path / "nope.pt", 5, 1)
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable actor file"):
+        load_actor(bad, 5, 1)
+    torch.save({"weights": 1}, bad)
+    with pytest.raises(ValueError, match="not a train_agent actor file"):
+        load_actor(bad, 5, 1)
+    cfg = eval_config(grid_cache, "null")
+    cfg["evaluate"]["actor"] = None
+    with pytest.raises(ValueError, match="evaluate.actor is required"):
+        APP.run(cfg, tmp_path / "out")
+    cfg["evaluate"].update(actor="x.pt", episodez=3)
+    with pytest.raises(ValueError, match="episodez"):
+        APP.run(cfg, tmp_path / "out")
