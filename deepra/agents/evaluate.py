@@ -39,7 +39,13 @@ EPISODE_COLUMNS = [
 ]
 
 
-def load_actor(path: str | os.PathLike, obs_dim: int, act_dim: int) -> Actor:
+def load_actor(
+    path: str | os.PathLike,
+    obs_dim: int,
+    act_dim: int,
+    action_low: float | np.ndarray = -1.0,
+    action_high: float | np.ndarray = 1.0,
+) -> Actor:
     """The policy in a ``train_agent`` ``actor.pt`` (its size from the run's own config)."""
     path = Path(path)
     if not path.is_file():
@@ -56,8 +62,8 @@ def load_actor(path: str | os.PathLike, obs_dim: int, act_dim: int) -> Actor:
         act_dim,
         agent.hidden,
         agent.log_std_bounds,
-        -torch.ones(act_dim),
-        torch.ones(act_dim),
+        torch.as_tensor(action_low, dtype=torch.float32).expand(act_dim),
+        torch.as_tensor(action_high, dtype=torch.float32).expand(act_dim),
     )
     try:
         actor.load_state_dict(state["actor"])
@@ -84,7 +90,10 @@ def evaluate(
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
     env = CartpoleSwingupEnv(config=dict(cfg["env"]))
     filt = build_filter(cfg, base_dir)[0] if bool(cfg["method"]["filter"]) else None
-    actor = load_actor(actor_path, env.observation_space.shape[0], env.action_space.shape[0])
+    space = env.action_space
+    actor = load_actor(
+        actor_path, env.observation_space.shape[0], space.shape[0], space.low, space.high
+    )
     target = env.problem.target if isinstance(env.problem.target, Box) else None
     names = env.problem.dynamics.state_names
     torch.manual_seed(int(seed))

@@ -51,6 +51,8 @@ def test_app_writes_episodes_and_summary(grid_cache, actor_file, tmp_path):
         assert int(r["in_target_final"]) == int(max(dist) == 0)
         assert int(r["unsafe"]) == int(int(r["unsafe_steps"]) > 0)
     assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 3
+    table = load_experiment("tabulate_evaluations").table([str(tmp_path)])
+    assert f"| {summary['pct_in_target']:.1f} |" in table.splitlines()[2]
     assert summary["pct_in_target"] == pytest.approx(
         100 * np.mean([int(r["in_target_final"]) for r in rows])
     )

@@ -1,0 +1,64 @@
+"""One Markdown table from several ``evaluate_agent`` run dirs (their ``summary.json``).
+
+    python experiments/tabulate_evaluations.py outputs/eval_base/* > fixed_actors.md
+
+One row per run: the actor's run, the filter's value (problem, dense end), lookahead,
+margin, episodes, % unsafe, % ending in the target, reward over the first 10 s and
+fallbacks per episode; sorted by actor, then problem, dense end and lookahead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HEADER = (
+    "| actor | filter's value: problem | dense end | lookahead | margin | episodes "
+    "| % unsafe | % ending in target | reward first 10 s | fallbacks / episode |"
+)
+
+
+def row(summary: dict) -> tuple:
+    f, end = summary["filter"], summary.get("dense_end")
+    return (
+        Path(summary["actor"]).parent.name,
+        str(summary["problem"]),
+        f"{end['span']:g} s x {end['n_times']}" if end else "-",
+        str(f.get("lookahead_dt") or "off"),
+        f"{f['margin']:g}",
+        str(summary["episodes"]),
+        f"{summary['pct_unsafe']:.1f}",
+        f"{summary['pct_in_target']:.1f}",
+        f"{summary['reward_first_10s']:.1f}",
+        f"{summary['fallbacks_per_episode']:.0f}",
+    )
+
+
+def table(run_dirs: list[str]) -> str:
+    rows = []
+    for d in run_dirs:
+        path = Path(d) / "summary.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"no summary.json in {d} (an evaluate_agent run dir?)")
+        rows.append(row(json.loads(path.read_text())))
+    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3]))
+    lines = [HEADER, "|" + "---|" * 10] + ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="evaluate_agent run directories")
+    args = ap.parse_args(argv)
+    try:
+        sys.stdout.write(table(args.runs))
+    except (FileNotFoundError, KeyError, json.JSONDecodeError) as e:
+        print(f"tabulate_evaluations: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
