@@ -34,16 +34,22 @@ def atomic_torch_save(payload: Any, path: str | os.PathLike) -> Path:
 
 
 def read_payload(
-    path: str | os.PathLike, fmt: str, version: int, what: str, error: type[Exception]
+    path: str | os.PathLike,
+    fmt: str,
+    version: int,
+    what: str,
+    error: type[Exception],
+    mmap: bool = False,
 ) -> dict[str, Any]:
     """A deepra file's dict payload (tensors and plain data only, ``weights_only``), with its
     ``format`` and ``format_version`` checked; every problem is an ``error`` naming the file
-    and ``what`` it should have been."""
+    and ``what`` it should have been. ``mmap``: tensors stay backed by the file (read on
+    use, and the pages can be dropped again) instead of being read into memory."""
     path = Path(path)
     if not path.is_file():
         raise error(f"no {what} at {path}")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        payload = torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
         raise error(f"{path} is not a readable {what} (truncated or corrupt?): {e}") from None
     if not isinstance(payload, dict) or payload.get("format") != fmt:

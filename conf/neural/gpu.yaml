@@ -16,10 +16,15 @@ model:
   output_scale: 1.0
   value_cap: null           # V <- min(V, cap), an exact bound (tube/set: sup l, e.g. 0.1 on the cartpole)
   squash: null              # c: learn c tanh(V / c) (same zero set, values within +-c); null: V itself
+  input_stretch: null       # [per-coordinate sinh stretch, 0 = linear]: more input range near the
+                            # centre of the grid bounds (features input; as the stretched grids)
+  target_scale: null        # unit | [per-coordinate factors]: learn the value of the box target
+                            # measured in its own half-widths (same zero set, values of order 1)
 loss:
   kind: residual            # residual: the VI residual (DeepReach) | backup: one-step dynamic programming
   backup_dt: 0.1            # backup: seconds per backup step
   target_every: 200         # backup: iterations between refreshes of the frozen target network
+  backup_control: vertices  # backup: vertices (best by the target's values) | gradient (the one its grad V picks)
   norm: l1                  # l1 | l2 of the VI residual (and of the boundary error)
   boundary_weight: 1.0      # boundary: loss only; the starting weight
   adaptive_weight: true     # weight <- ratio of the PDE and boundary gradient norms (EMA)
@@ -34,6 +39,7 @@ sampling:
   near_failure_share: 0.0   # share drawn near the failure boundary (|g| < band)
   near_failure_band: 0.1
   near_failure_pool: 4      # uniform candidates per near sample: >= 1 / (share of states in the band)
+  time_power: 1.0           # tau = tau_max U^p: 1 uniform; > 1 more samples near the deadline
 curriculum:
   pretrain_iterations: 2000 # tau_max = 0 for these
   widen_iterations: null    # tau_max grows to the horizon over the rest of training

@@ -98,10 +98,13 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
     return atomic_torch_save(payload, path)
 
 
-def load(path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None) -> GridValue:
-    """Load an artifact; with ``expect_problem``, refuse one solved for another problem."""
+def load(
+    path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None, mmap: bool = False
+) -> GridValue:
+    """Load an artifact; with ``expect_problem``, refuse one solved for another problem.
+    ``mmap=True`` leaves the values backed by the file (for copying them elsewhere)."""
     path = Path(path)
-    payload = read_payload(path, FORMAT, FORMAT_VERSION, "grid-value file", ArtifactError)
+    payload = read_payload(path, FORMAT, FORMAT_VERSION, "grid-value file", ArtifactError, mmap)
     try:
         values = payload["values"]
         grid = Grid(tuple(Axis(**a) for a in payload["grid"]["axes"]))
@@ -146,15 +149,17 @@ def solve_cached(
     settings: SolverSettings,
     cache_dir: str | os.PathLike,
     progress: bool = True,
+    mmap: bool = False,
 ) -> tuple[GridValue, Path, bool]:
-    """Solve once per configuration. Returns ``(value, path, was_cached)``."""
+    """Solve once per configuration. Returns ``(value, path, was_cached)``; ``mmap``: a
+    cached value stays backed by its file (see :func:`load`)."""
     times = [float(t) for t in times]
     key = config_hash(problem_cfg, grid, times, settings)
     path = Path(cache_dir) / f"grid-{key[:16]}.pt"
     with _locked(path.with_suffix(".lock")):
         if path.is_file():
             try:
-                cached = load(path, expect_problem=problem_cfg)
+                cached = load(path, expect_problem=problem_cfg, mmap=mmap)
             except ArtifactError:
                 cached = None  # a corrupt cache entry is recomputed, not trusted
             if cached is not None and cached.metadata["numerics_version"] == NUMERICS_VERSION:
@@ -201,18 +206,20 @@ def solve_to_deadline(
             raise ValueError(f"dense_end.span must be in (0, horizon = {horizon:g}], got {span}")
         if m < 2:
             raise ValueError(f"dense_end.n_times must be at least 2, got {m}")
-    value, path, cached = solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
     if dense_end is None:
-        return value, path, cached
-    end, end_path, end_cached = solve_cached(
-        dict(problem_cfg, horizon=span),
-        grid,
-        output_times(span, m),
-        settings,
-        cache_dir,
-        progress,
+        return solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
+    # Memory: both pieces stay backed by their cache files (mmap), so the only copy in memory
+    # is the spliced value (not long + end + spliced: 10.7 GB against 5.3 GB on the resolved
+    # cartpole with a 0.5 s / 101 end, and 16 GB against 8 GB with 1 s / 201)
+    value, path, cached = solve_cached(
+        problem_cfg, grid, times, settings, cache_dir, progress, mmap=True
     )
+    end, end_path, end_cached = solve_cached(
+        dict(problem_cfg, horizon=span), grid, output_times(span, m), settings, cache_dir,
+        progress, mmap=True,
+    )  # fmt: skip
     spliced = splice_end(value, end)
+    del value, end
     spliced.metadata["dense_end"] = {"span": span, "n_times": m, "artifact": str(end_path)}
     return spliced, path, cached and end_cached
 

@@ -180,11 +180,12 @@ def splice_end(value: GridValue, end: GridValue) -> GridValue:
             f"the end value must cover [-h, 0] with h <= {value.horizon:g}; it covers "
             f"[{float(end.times[0]):g}, {float(end.times[-1]):g}]"
         )
-    keep = value.times < float(end.times[0]) - 1e-9
-    values = torch.cat([value.values[keep], end.values.to(value.values.dtype)])
+    # times increase, so the kept slices are a prefix: a view, not a boolean-indexed copy
+    n_keep = int((value.times < float(end.times[0]) - 1e-9).sum())
+    values = torch.cat([value.values[:n_keep], end.values.to(value.values.dtype)])
     return GridValue(
         value.grid,
-        torch.cat([value.times[keep], end.times]),
+        torch.cat([value.times[:n_keep], end.times]),
         values,
         problem=value.problem,
         metadata=dict(value.metadata),

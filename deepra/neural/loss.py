@@ -28,6 +28,7 @@ from deepra.problem import Mode, ReachAvoidProblem
 
 NORMS = ("l1", "l2")
 KINDS = ("residual", "backup")
+BACKUP_CONTROLS = ("vertices", "gradient")
 
 
 @dataclass(frozen=True)
@@ -43,12 +44,22 @@ class LossConfig:
     kind: str = "residual"  # residual: the VI residual | backup: one-step dynamic programming
     backup_dt: float = 0.1  # backup: seconds per backup step
     target_every: int = 200  # backup: iterations between refreshes of the target network
+    # backup: the step's control. vertices: the best of the box's vertices and centre by the
+    # target's values; gradient: the one the target's gradient picks (argmax grad V . G u),
+    # so the value noise is not maximised over (the maximisation bias of fitted value
+    # iteration), as Double DQN decouples selection from evaluation
+    backup_control: str = "vertices"
 
     def __post_init__(self) -> None:
         if self.norm not in NORMS:
             raise ValueError(f"unknown loss norm {self.norm!r}; expected one of {NORMS}")
         if self.kind not in KINDS:
             raise ValueError(f"unknown loss kind {self.kind!r}; expected one of {KINDS}")
+        if self.backup_control not in BACKUP_CONTROLS:
+            raise ValueError(
+                f"unknown loss backup_control {self.backup_control!r}; expected one of "
+                f"{BACKUP_CONTROLS}"
+            )
         if not self.backup_dt > 0 or self.target_every < 1:
             raise ValueError(
                 f"loss backup_dt must be > 0 and target_every >= 1, got {self.backup_dt}, "
@@ -133,13 +144,15 @@ def backup_target(
     x: Tensor,
     tau: Tensor,
     dt: float,
+    control: str = "vertices",
 ) -> Tensor:
     """One dynamic-programming step of the mode's value, from the target network.
 
     ``V(x, tau) = min{g, max{l, max_u min_d V(x', tau - h)}}`` (tube; without ``l`` for set
     and avoid), with ``h = min(dt, tau)`` and ``x'`` the RK4 step of length ``h`` under a
     constant ``u`` (the control box's vertices and centre) and the disturbance that is worst
-    for the target's ``grad V`` at ``x``. At ``tau - h = 0`` the exact terminal value
+    for the target's ``grad V`` at ``x`` (``control="gradient"``: only the control that
+    gradient picks, see :class:`LossConfig`). At ``tau - h = 0`` the exact terminal value
     (squashed like the network's) replaces the network, so the boundary condition enters
     exactly for either parametrisation. Unlike the residual, which only relates ``V`` to its
     own derivatives, each refresh of the target carries the terminal information ``dt``
@@ -149,14 +162,21 @@ def backup_target(
     with torch.no_grad():
         d = derivatives(target, x, -tau, create_graph=False)
         dist = dyn.optimal_disturbance(x, d.grad.to(x.dtype))
+        if control == "gradient":
+            candidates = dyn.optimal_control(x, d.grad.to(x.dtype)).unsqueeze(0)
+        elif control == "vertices":
+            candidates = control_vertices(problem, x).unsqueeze(1).expand(-1, x.shape[0], -1)
+        else:
+            raise ValueError(
+                f"unknown backup control {control!r}; expected one of {BACKUP_CONTROLS}"
+            )
     h = torch.minimum(tau, torch.full_like(tau, dt))
     prev = tau - h
     at_end = prev <= 0
     c = target.config.squash
     best = None
     with torch.no_grad():
-        for u in control_vertices(problem, x):
-            u = u.expand(x.shape[0], -1)
+        for u in candidates:
             xn = dyn.rk4_step(x, u, dist, h.unsqueeze(-1))
             v = torch.where(at_end, target.terminal(xn), target(xn, prev))
             best = v if best is None else torch.maximum(best, v)

@@ -13,6 +13,7 @@ slice lattices of the figures (:func:`compare_on_slice`). Per time:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -26,10 +27,14 @@ from deepra.value import ValueFunction
 METRICS = ("mse", "iou", "false_safe", "false_unsafe")
 
 
-def set_metrics(learned: Tensor, truth: Tensor, squash_c: float | None = None) -> dict[str, float]:
+def set_metrics(
+    learned: Tensor, truth: Tensor, squash_c: float | None = None, comparable: bool = True
+) -> dict[str, float]:
     """The four metrics of two value arrays of the same shape. A network that learned the
     squashed value (``squash_c``, see :func:`deepra.neural.model.squash`) is compared in MSE
-    with the squashed truth; the set metrics do not depend on it."""
+    with the squashed truth; the set metrics do not depend on it. ``comparable=False`` (a
+    network trained on a rescaled target, whose values are another function with the same
+    zero level set) gives ``mse = nan``."""
     if learned.shape != truth.shape:
         raise ValueError(
             f"value arrays differ in shape: {tuple(learned.shape)} vs {tuple(truth.shape)}"
@@ -39,10 +44,19 @@ def set_metrics(learned: Tensor, truth: Tensor, squash_c: float | None = None) -
     sa, sb = a >= 0, b >= 0
     union = int((sa | sb).sum())
     return {
-        "mse": float((a - b).square().mean()) if a.numel() else 0.0,
+        "mse": (float((a - b).square().mean()) if a.numel() else 0.0) if comparable else math.nan,
         "iou": float((sa & sb).sum()) / union if union else 1.0,
         "false_safe": float((sa & ~sb).sum()) / n,
         "false_unsafe": float((~sa & sb).sum()) / n,
+    }
+
+
+def value_map(learned: ValueFunction) -> dict[str, Any]:
+    """How ``learned``'s values relate to a truth's: the ``squash_c`` and ``comparable``
+    arguments of :func:`set_metrics`."""
+    return {
+        "squash_c": getattr(learned, "squash", None),
+        "comparable": getattr(learned, "target_scale", None) is None,
     }
 
 
@@ -69,7 +83,7 @@ def compare_on_states(
         for t in times:
             a = learned.value(states, float(t)).detach().cpu()
             b = truth.value(states, float(t)).detach().cpu()
-            out[f"{float(t):g}"] = set_metrics(a, b, getattr(learned, "squash", None))
+            out[f"{float(t):g}"] = set_metrics(a, b, **value_map(learned))
     return out
 
 
@@ -87,7 +101,7 @@ def compare_on_slice(
     da = slice_values(learned, times, dims, fixed, bounds, resolution, problem)
     db = slice_values(truth, times, dims, fixed, bounds, resolution, problem)
     out = {
-        f"{t:g}": set_metrics(va, vb, getattr(learned, "squash", None))
+        f"{t:g}": set_metrics(va, vb, **value_map(learned))
         for t, va, vb in zip(da.times, da.values, db.values, strict=True)
     }
     return out, da, db
@@ -198,15 +212,15 @@ class Evaluator:
         """``{"states": {t: metrics}, "slice": {t: metrics}}``."""
         if self.truth is None:
             return {}
-        c = getattr(learned, "squash", None)
+        c = value_map(learned)
         with torch.no_grad():
             on_states = {
-                f"{t:g}": set_metrics(learned.value(self.states, t).detach().cpu(), ref, c)
+                f"{t:g}": set_metrics(learned.value(self.states, t).detach().cpu(), ref, **c)
                 for t, ref in self.truth_states.items()
             }
         d = self._learned_slice(learned)
         on_slice = {
-            f"{t:g}": set_metrics(va, vb, c)
+            f"{t:g}": set_metrics(va, vb, **c)
             for t, va, vb in zip(d.times, d.values, self.truth_slice.values, strict=True)
         }
         return {"states": on_states, "slice": on_slice}

@@ -19,6 +19,9 @@ time-to-go ``tau = -t`` (``(...)``). Two choices shape it (``ModelConfig``):
   ``w = exp(-tau / (k T))``, so the network alone carries ``V`` once ``tau >> k T``; ``V(x, 0)``
   is still exactly ``V0``.
 
+``target_scale`` trains on the same problem with its box target measured in units of the box
+(:func:`rescaled_target`): the same zero level set, values of order one inside it.
+
 The terminal part ``V0`` is computed in the dtype of ``x`` (float64 callers get the exact
 terminal value); only the network itself runs in the model's dtype.
 """
@@ -27,13 +30,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields, replace
 from typing import Any
 
 import torch
 from torch import Tensor, nn
 
 from deepra.problem import ReachAvoidProblem
+from deepra.sets import Box
 
 INPUTS = ("features", "raw")
 BOUNDARIES = ("construction", "loss")
@@ -70,6 +74,12 @@ class ModelConfig:
     output_scale: float  # s in V = w V0 + tau s NN (or V = s NN)
     squash: float | None = None  # c: learn V for l, g mapped through c tanh(. / c); null: raw
     value_cap: float | None = None  # V <- min(V, cap): an exact bound (tube/set: sup l); null: none
+    # learn the value of a rescaled box target: "unit" (each side in units of its half-width)
+    # or one positive factor per coordinate; same zero level set, see ``rescaled_target``
+    target_scale: str | tuple[float, ...] | None = None
+    # features input: sinh stretch per coordinate (0: linear), as the grid's stretched axes:
+    # a thin target at 0 velocity gets more of the network's [-1, 1] input range
+    input_stretch: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.depth < 1:
@@ -95,13 +105,78 @@ class ModelConfig:
             raise ValueError(f"model value_cap must be positive or null, got {self.value_cap}")
         if self.squash is not None and not self.squash > 0:
             raise ValueError(f"model squash must be positive or null, got {self.squash}")
+        ts = self.target_scale
+        if ts is not None and ts != "unit":
+            if isinstance(ts, str):
+                raise ValueError(
+                    f"model target_scale must be null, 'unit' or a list of positive numbers, "
+                    f"got {ts!r}"
+                )
+            try:
+                scale = tuple(float(v) for v in ts)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"model target_scale must be null, 'unit' or a list of positive numbers, "
+                    f"got {ts!r}"
+                ) from None
+            if not scale or not all(math.isfinite(v) and v > 0 for v in scale):
+                raise ValueError(f"model target_scale entries must be finite and > 0, got {ts!r}")
+            object.__setattr__(self, "target_scale", scale)
+        if self.input_stretch is not None:
+            try:
+                stretch = tuple(float(v) for v in self.input_stretch)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"model input_stretch must be null or a list of numbers >= 0, "
+                    f"got {self.input_stretch!r}"
+                ) from None
+            if not all(math.isfinite(v) and v >= 0 for v in stretch):
+                raise ValueError(f"model input_stretch entries must be >= 0, got {list(stretch)}")
+            object.__setattr__(self, "input_stretch", stretch)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> ModelConfig:
         return dataclass_from_config(cls, cfg, "neural.model")
 
     def to_config(self) -> dict[str, Any]:
-        return asdict(self)
+        cfg = asdict(self)
+        for key in ("target_scale", "input_stretch"):
+            if isinstance(cfg[key], tuple):
+                cfg[key] = list(cfg[key])
+        return cfg
+
+
+def rescaled_target(problem: ReachAvoidProblem, scale: str | Sequence[float]) -> ReachAvoidProblem:
+    """``problem`` with its box target's face distances multiplied by ``scale`` (``"unit"``:
+    ``1 / half-width`` for each constrained coordinate).
+
+    The reach-avoid value's zero level set depends only on where ``l`` and ``g`` are
+    non-negative, which a positive rescaling of each face distance leaves alone; what it
+    changes is the value's size. On the paper's cartpole ``l`` is capped by the target's
+    thinnest side (0.1 in xdot), so the values inside the safe set are hundredths against a
+    range of about ten outside it, below the accuracy a network fits to; in units of the
+    box the safe values are of order one.
+    """
+    target = problem.target
+    if not isinstance(target, Box):
+        raise ValueError(
+            f"model target_scale needs a box target, got {type(target).__name__} "
+            f"(problem mode {problem.mode.value!r})"
+        )
+    if scale == "unit":
+        factors = [
+            1.0 if a is None else 2.0 / (b - a) for a, b in zip(target.lo, target.hi, strict=True)
+        ]
+    else:
+        factors = [float(v) for v in scale]
+        if len(factors) != target.dim:
+            raise ValueError(
+                f"model target_scale needs {target.dim} entries (one per coordinate), "
+                f"got {len(factors)}"
+            )
+    if target.scale is not None:
+        factors = [a * b for a, b in zip(factors, target.scale, strict=True)]
+    return replace(problem, target=replace(target, scale=tuple(factors)))
 
 
 def squash(v: Tensor, c: float | None) -> Tensor:
@@ -171,6 +246,10 @@ class ValueNetwork(nn.Module):
             raise ValueError(
                 f"normalisation bounds need lo < hi, got {lo_t.tolist()}, {hi_t.tolist()}"
             )
+        # the problem the network learns (and its losses use): the given one, or one with
+        # the same sets whose target distance is rescaled (``config.target_scale``)
+        if config.target_scale is not None:
+            problem = rescaled_target(problem, config.target_scale)
         self.problem = problem
         self.config = config
         self.state_dim = n
@@ -183,6 +262,13 @@ class ValueNetwork(nn.Module):
             n_in = len(self.plain) + 2 * len(self.periodic) + 1
         else:
             n_in = n + 1
+        stretch = config.input_stretch
+        if stretch is not None and (len(stretch) != n or config.input != "features"):
+            raise ValueError(
+                f"model input_stretch needs input 'features' and {n} entries (one per "
+                f"coordinate; periodic ones ignored), got {len(stretch)} with input {config.input!r}"
+            )
+        self.stretch = None if stretch is None else tuple(float(v) for v in stretch)
         self.net = Siren(n_in, config.width, config.depth, config.omega_0, config.init)
 
     @property
@@ -201,7 +287,13 @@ class ValueNetwork(nn.Module):
         cols = []
         if self.config.input == "features":
             for i in self.plain:
-                cols.append((x[..., i] - centre[i]) / half[i])
+                z = (x[..., i] - centre[i]) / half[i]
+                # a grid axis of stretch b centred in the bounds puts its nodes at
+                # x = c + h sinh(b z / 2) / sinh(b / 2), z uniform in [-1, 1]: invert that
+                s = 0.0 if self.stretch is None else self.stretch[i] / 2
+                if s > 0:
+                    z = torch.asinh(z * math.sinh(s)) / s
+                cols.append(z)
             for i in self.periodic:
                 cols += [torch.sin(x[..., i]), torch.cos(x[..., i])]
         else:

@@ -75,8 +75,13 @@ class SamplingConfig:
     near_failure_share: float  # share drawn near the failure boundary
     near_failure_band: float  # |g| below this counts as near
     near_failure_pool: int  # uniform candidates drawn per near-failure sample
+    # tau = tau_max * U^p: p = 1 uniform; p > 1 puts more samples close to the deadline,
+    # where the reach sets are thin (p = 2: 32 % of them in the first tenth, not 10 %)
+    time_power: float = 1.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_power) and self.time_power > 0):
+            raise ValueError(f"sampling time_power must be finite and > 0, got {self.time_power}")
         if self.batch_size < 1:
             raise ValueError(f"sampling batch_size must be >= 1, got {self.batch_size}")
         for name in ("terminal_share", "near_target_share", "near_failure_share"):
@@ -321,7 +326,8 @@ class Sampler:
         if n_fail:
             parts.append(self.near_failure(n_fail))
         x = torch.cat(parts)
-        tau = tau_max * self._rand(c.batch_size)
+        u = self._rand(c.batch_size)
+        tau = tau_max * (u if c.time_power == 1 else u.pow(c.time_power))
         # the terminal share is spread over all parts: every k-th sample sits at tau = 0
         n_term = int(round(c.terminal_share * c.batch_size))
         if n_term:
@@ -379,7 +385,9 @@ class Trainer:
         if cfg.loss.kind == "backup":
             if self.target is None or it % cfg.loss.target_every == 0:
                 self._refresh_target()
-            y = backup_target(self.problem, self.target, x, tau, cfg.loss.backup_dt)
+            y = backup_target(
+                self.problem, self.target, x, tau, cfg.loss.backup_dt, cfg.loss.backup_control
+            )
             loss = reduce(self.model(x, tau) - y, cfg.loss.norm)
             out["loss/backup"] = loss
         elif cfg.model.boundary == "loss":

@@ -189,6 +189,8 @@ class NeuralValue(ValueFunction):
         self.horizon = model.horizon
         self.delta = float(delta)
         self.squash = model.config.squash  # the network learned c tanh(V / c), if set
+        # ... for a rescaled target, if set: values with the truth's zero set, not its size
+        self.target_scale = model.config.target_scale
         self.metadata = dict(metadata or {})
         self.batch_size = int(batch_size)
 

@@ -46,6 +46,8 @@ def test_save_load_round_trip(tmp_path, dtype):
     assert [p.name for p in path.parent.iterdir()] == ["v.pt"]  # no temporary file left behind
     back = load(path, expect_problem=DI)
     assert back.values.dtype == dtype and torch.equal(back.values, gv.values)
+    mapped = load(path, expect_problem=DI, mmap=True)  # file-backed, the same values
+    assert torch.equal(mapped.values, gv.values)
     assert torch.equal(back.times, gv.times)
     assert back.grid == GRID
     assert back.metadata["steps"] == 7 and back.metadata["note"] == "test"
@@ -297,3 +299,21 @@ def test_dense_end_slices_fix_the_time_interpolation_near_the_deadline(tmp_path)
     err_dense = (dense.evaluate(x, -tau).value - exact).abs().max()
     assert err_coarse > 5e-3, err_coarse
     assert err_dense < 1e-3, err_dense
+
+
+def test_splice_end_keeps_the_earlier_slices_and_takes_the_end():
+    from deepra.grid.value import splice_end
+
+    long = GridValue(
+        GRID,
+        torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64),
+        torch.arange(3.0).reshape(3, 1, 1).expand(3, *GRID.shape),
+    )
+    end = GridValue(
+        GRID,
+        torch.tensor([-0.4, -0.2, 0.0], dtype=torch.float64),
+        10 + torch.arange(3.0).reshape(3, 1, 1).expand(3, *GRID.shape),
+    )
+    out = splice_end(long, end)
+    assert out.times.tolist() == [-1.0, -0.5, -0.4, -0.2, 0.0]
+    assert out.values[:, 0, 0].tolist() == [0.0, 1.0, 10.0, 11.0, 12.0]

@@ -12,6 +12,7 @@ from deepra.dynamics import DoubleIntegrator
 from deepra.neural.loss import (
     AdaptiveWeight,
     Derivatives,
+    backup_target,
     derivatives,
     grad_norm,
     reduce,
@@ -167,3 +168,27 @@ def test_residual_uses_the_problem_of_the_config():
     r = residual(prob, x, d)
     l, g = prob.target_function(x), prob.safety_function(x)
     assert float(r) == pytest.approx(float(torch.minimum(g, torch.maximum(l, h))))
+
+
+def test_gradient_backup_control_is_one_of_the_vertices():
+    """``backup_control=gradient`` evaluates the single control the target's gradient picks,
+    one of the candidates ``vertices`` maximises over: never above it, equal where the
+    gradient's choice is the best vertex, and bounded by ``g`` and ``l`` the same way."""
+    pcfg, target = network("double_integrator", ["neural.model.boundary=construction"])
+    prob = problem_from_config(pcfg)
+    g = torch.Generator().manual_seed(3)
+    x = torch.rand(4000, 2, generator=g, dtype=torch.float64) * torch.tensor(
+        [3.0, 4.0]
+    ) - torch.tensor([1.5, 2.0])
+    tau = torch.rand(4000, generator=g, dtype=torch.float64) * 2
+    target = target.to(torch.float64)
+    vert = backup_target(prob, target, x, tau, 0.1, "vertices")
+    grad = backup_target(prob, target, x, tau, 0.1, "gradient")
+    assert bool((grad <= vert + 1e-12).all())
+    assert 0.2 < float((grad == vert).double().mean()) < 1.0
+    assert bool((grad <= prob.safety_function(x)).all())
+    assert bool((grad >= torch.minimum(prob.target_function(x), prob.safety_function(x))).all())
+    with pytest.raises(ValueError, match="unknown backup control 'best'"):
+        backup_target(prob, target, x, tau, 0.1, "best")
+    with pytest.raises(ValueError, match="unknown loss backup_control 'best'"):
+        neural_config(overrides=["neural.loss.backup_control=best"])

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 import torch
 from neural_helpers import network
 
-from deepra.neural.model import ModelConfig, Siren
+from deepra.grid import Grid, SolverSettings, solve
+from deepra.neural.metrics import set_metrics, value_map
+from deepra.neural.model import ModelConfig, Siren, rescaled_target
+from deepra.neural.value import NeuralValue
 from deepra.problem import Mode, problem_from_config
 
 PI = math.pi
@@ -77,6 +81,33 @@ def test_features_encoding_normalises_to_the_grid_bounds():
     torch.testing.assert_close(z, expected, atol=1e-12, rtol=0)
 
 
+def test_input_stretch_is_the_inverse_of_the_grid_stretch():
+    _, model = network("cartpole", ["neural.model.input_stretch=[0,0,4,2]"], torch.float64)
+    grid = Grid.from_config(
+        {"lo": [-1.9, -PI, -10, -10], "hi": [1.9, PI, 10, 10], "shape": [5, 5, 21, 21],
+         "stretch": [0, 0, 4, 2], "centre": [0, 0, 0, 0]},
+        [1],
+    )  # fmt: skip
+    # the grid's stretched nodes are equally spaced in the network's input
+    for dim, col in ((2, 1), (3, 2)):
+        nodes = grid.axes[dim].nodes()
+        x = torch.zeros(len(nodes), 4, dtype=torch.float64)
+        x[:, dim] = torch.as_tensor(nodes, dtype=torch.float64)
+        z = model.encode(x, torch.zeros(len(nodes), dtype=torch.float64))[:, col]
+        torch.testing.assert_close(z, torch.linspace(-1, 1, len(nodes), dtype=torch.float64))
+    # x (stretch 0) stays linear; the bounds still map to -1 and 1
+    x = torch.tensor([[-1.9, 0.0, -10.0, 10.0], [0.95, 0.0, 0.0, 0.0]], dtype=torch.float64)
+    z = model.encode(x, torch.zeros(2, dtype=torch.float64))
+    torch.testing.assert_close(z[:, 0], torch.tensor([-1.0, 0.5], dtype=torch.float64))
+    assert z[0, 1] == pytest.approx(-1.0) and z[0, 2] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="input_stretch needs input 'features' and 4 entries"):
+        network("cartpole", ["neural.model.input_stretch=[0,4]"])
+    with pytest.raises(ValueError, match="input_stretch needs input 'features'"):
+        network("cartpole", ["neural.model.input_stretch=[0,0,4,4]", "neural.model.input=raw"])
+    with pytest.raises(ValueError, match="input_stretch entries must be >= 0"):
+        network("cartpole", ["neural.model.input_stretch=[0,0,-1,4]"])
+
+
 @pytest.mark.parametrize(
     "problem,mode,decay",
     [
@@ -140,3 +171,71 @@ def test_model_config_errors_name_the_key():
         ModelConfig.from_config({**good, "boundary": "hard"})
     with pytest.raises(ValueError, match="terminal_decay"):
         ModelConfig.from_config({**good, "terminal_decay": 0.0})
+
+
+def test_rescaled_target_keeps_the_sets_and_sizes_the_values():
+    prob = problem_from_config(network("cartpole")[0])
+    unit = rescaled_target(prob, "unit")
+    g = torch.Generator().manual_seed(1)
+    near = torch.tensor([-0.95, math.pi, 0.0, 0.0], dtype=torch.float64) + torch.tensor(
+        [0.3, 0.5, 0.2, 0.5], dtype=torch.float64
+    ) * (2 * torch.rand(20000, 4, generator=g, dtype=torch.float64) - 1)
+    x = torch.cat([cartpole_states(20000), near])
+    l0, l1 = prob.target_function(x), unit.target_function(x)
+    assert torch.equal(l0 >= 0, l1 >= 0) and bool((l1 >= 0).any())
+    # in units of the half-widths the box centre sits one unit from every face
+    centre = torch.tensor([[-0.95, math.pi, 0.0, 0.0]], dtype=torch.float64)
+    assert float(unit.target_function(centre)) == pytest.approx(1.0)
+    assert float(prob.target_function(centre)) == pytest.approx(0.1)
+    assert unit.failure is prob.failure and unit.config is prob.config
+    listed = rescaled_target(prob, [2.0, 1.0, 1.0, 1.0])
+    assert float(listed.target_function(centre)) == pytest.approx(0.1)  # xdot still binds
+    with pytest.raises(ValueError, match="needs 4 entries"):
+        rescaled_target(prob, [1.0, 2.0])
+    with pytest.raises(ValueError, match="needs a box target"):
+        rescaled_target(replace(prob, mode="avoid", target=None), "unit")
+
+
+def test_rescaled_target_has_the_same_grid_zero_set():
+    """The claim behind ``target_scale``, checked on the solver (independent of the network):
+    the double integrator's tube value for the box target and for the same box in units of
+    its half-widths (here 4x and 8x the distances per side) have the same ``V >= 0``."""
+    pcfg = network("double_integrator")[0]
+    prob = problem_from_config(pcfg)
+    scaled = rescaled_target(prob, [4.0, 8.0])
+    grid = Grid.from_bounds([-1.5, -2.0], [1.5, 2.0], [121, 121])
+    s = SolverSettings.with_accuracy("very_high", dtype="float64", device="cpu", compile=False)
+    a = solve(prob, grid, [-1.5, -0.5, 0.0], s, progress=False).values
+    b = solve(scaled, grid, [-1.5, -0.5, 0.0], s, progress=False).values
+    assert not torch.allclose(a, b)  # the values differ ...
+    for k in range(2):
+        sa, sb = a[k] >= 0, b[k] >= 0
+        iou = float((sa & sb).sum()) / float((sa | sb).sum())
+        assert iou > 0.97, f"slice {k}: IoU {iou}"  # ... their zero sets do not (to a cell)
+
+
+def test_target_scale_network_and_metrics():
+    over = [
+        "neural.model.target_scale=unit",
+        "neural.model.squash=1.0",
+        "neural.model.boundary=construction",
+    ]
+    pcfg, model = network("cartpole", over)
+    x = cartpole_states(500)
+    with torch.no_grad():
+        v0 = model(x, torch.zeros(500, dtype=torch.float64))
+    expect = torch.tanh(rescaled_target(problem_from_config(pcfg), "unit").terminal_value(x))
+    assert torch.allclose(v0, expect)
+    nv = NeuralValue(model)
+    m = set_metrics(nv.value(x, -1.0), nv.value(x, -1.0), **value_map(nv))
+    assert math.isnan(m["mse"]) and m["iou"] == 1.0
+    cfg = ModelConfig.from_config({**model.config.to_config(), "target_scale": [1, 2, 3, 4]})
+    assert cfg.target_scale == (1.0, 2.0, 3.0, 4.0) and cfg.to_config()["target_scale"] == [
+        1,
+        2,
+        3,
+        4,
+    ]
+    for bad in ("half", [1.0, -2.0], [], ["a"]):
+        with pytest.raises(ValueError, match="target_scale"):
+            ModelConfig.from_config({**model.config.to_config(), "target_scale": bad})

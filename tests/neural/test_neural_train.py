@@ -87,6 +87,21 @@ def test_sampler_bounds_terminal_share_and_near_sets():
         Trainer(avoid, cfg, "unused")
 
 
+@pytest.mark.parametrize("power,share", [(1.0, 0.1), (2.0, 0.1**0.5)])
+def test_sampler_time_power_puts_samples_near_the_deadline(power, share):
+    overrides = [
+        "neural.sampling.batch_size=20000",
+        "neural.sampling.terminal_share=0",
+        "neural.model.boundary=construction",
+    ]
+    cfg = neural_config("double_integrator", [*overrides, f"neural.sampling.time_power={power}"])
+    tr = Trainer(train_config("double_integrator")["problem"], cfg, "unused")
+    _, tau = tr.sampler.sample(2.0)
+    assert float(tau.min()) >= 0 and float(tau.max()) <= 2.0
+    # P(tau < tau_max / 10) = 0.1^(1/p)
+    assert float((tau < 0.2).double().mean()) == pytest.approx(share, abs=0.015)
+
+
 def test_neural_config_errors_name_the_keys():
     plain = train_config()["neural"]
     NeuralConfig.from_config(plain)
@@ -102,6 +117,8 @@ def test_neural_config_errors_name_the_keys():
         NeuralConfig.from_config(
             {**plain, "sampling": {**plain["sampling"], "terminal_share": 0.0}}
         )
+    with pytest.raises(ValueError, match="time_power must be finite and > 0, got 0"):
+        NeuralConfig.from_config({**plain, "sampling": {**plain["sampling"], "time_power": 0}})
     with pytest.raises(ValueError, match="unknown lr schedule 'step'"):
         NeuralConfig.from_config({**plain, "optim": {**plain["optim"], "schedule": "step"}})
 
