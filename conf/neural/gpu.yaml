@@ -25,6 +25,7 @@ loss:
   backup_dt: 0.1            # backup: seconds per backup step
   target_every: 200         # backup: iterations between refreshes of the frozen target network
   backup_control: vertices  # backup: vertices (best by the target's values) | gradient (the one its grad V picks)
+  pessimistic: false        # backup: min of the target and the one before it, per candidate (vs the max bias)
   norm: l1                  # l1 | l2 of the VI residual (and of the boundary error)
   boundary_weight: 1.0      # boundary: loss only; the starting weight
   adaptive_weight: true     # weight <- ratio of the PDE and boundary gradient norms (EMA)

@@ -49,6 +49,9 @@ class LossConfig:
     # so the value noise is not maximised over (the maximisation bias of fitted value
     # iteration), as Double DQN decouples selection from evaluation
     backup_control: str = "vertices"
+    # backup: take each candidate's value as the min of the target and the target before it
+    # (one refresh older), a pessimistic pair against the same bias, as TD3's clipped double Q
+    pessimistic: bool = False
 
     def __post_init__(self) -> None:
         if self.norm not in NORMS:
@@ -145,6 +148,7 @@ def backup_target(
     tau: Tensor,
     dt: float,
     control: str = "vertices",
+    older: ValueNetwork | None = None,
 ) -> Tensor:
     """One dynamic-programming step of the mode's value, from the target network.
 
@@ -152,7 +156,8 @@ def backup_target(
     and avoid), with ``h = min(dt, tau)`` and ``x'`` the RK4 step of length ``h`` under a
     constant ``u`` (the control box's vertices and centre) and the disturbance that is worst
     for the target's ``grad V`` at ``x`` (``control="gradient"``: only the control that
-    gradient picks, see :class:`LossConfig`). At ``tau - h = 0`` the exact terminal value
+    gradient picks, see :class:`LossConfig`); with ``older`` (the target before the last
+    refresh) each candidate's value is the smaller of the two networks'. At ``tau - h = 0`` the exact terminal value
     (squashed like the network's) replaces the network, so the boundary condition enters
     exactly for either parametrisation. Unlike the residual, which only relates ``V`` to its
     own derivatives, each refresh of the target carries the terminal information ``dt``
@@ -178,7 +183,12 @@ def backup_target(
     with torch.no_grad():
         for u in candidates:
             xn = dyn.rk4_step(x, u, dist, h.unsqueeze(-1))
-            v = torch.where(at_end, target.terminal(xn), target(xn, prev))
+            v_next = (
+                target(xn, prev)
+                if older is None
+                else torch.minimum(target(xn, prev), older(xn, prev))
+            )
+            v = torch.where(at_end, target.terminal(xn), v_next)
             best = v if best is None else torch.maximum(best, v)
         g = squash(problem.safety_function(x), c)
         if problem.mode is Mode.TUBE:

@@ -368,6 +368,7 @@ class Trainer:
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.optim.lr, betas=cfg.optim.betas)
         self.adaptive = AdaptiveWeight(cfg.loss)
         self.target: ValueNetwork | None = None  # loss kind backup: the frozen copy
+        self.older: ValueNetwork | None = None  # ... and the one before it (loss.pessimistic)
         self.iteration = 0
         self.elapsed = 0.0  # training seconds over all sessions of this run
         self.last: dict[str, float] = {}
@@ -386,7 +387,13 @@ class Trainer:
             if self.target is None or it % cfg.loss.target_every == 0:
                 self._refresh_target()
             y = backup_target(
-                self.problem, self.target, x, tau, cfg.loss.backup_dt, cfg.loss.backup_control
+                self.problem,
+                self.target,
+                x,
+                tau,
+                cfg.loss.backup_dt,
+                cfg.loss.backup_control,
+                self.older if cfg.loss.pessimistic else None,
             )
             loss = reduce(self.model(x, tau) - y, cfg.loss.norm)
             out["loss/backup"] = loss
@@ -420,6 +427,10 @@ class Trainer:
     def _refresh_target(self) -> None:
         if self.target is None:
             self.target = copy.deepcopy(self.model).requires_grad_(False)
+            # the first older copy is the same network: min(V, V) = V until the next refresh
+            self.older = copy.deepcopy(self.target)
+        else:
+            self.older.load_state_dict(self.target.state_dict())
         self.target.load_state_dict(self.model.state_dict())
 
     # --- checkpoints ----------------------------------------------------------------------
@@ -441,6 +452,7 @@ class Trainer:
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
         if self.target is not None:
             state["target"] = self.target.state_dict()
+            state["older_target"] = self.older.state_dict()
         return state
 
     def save_checkpoint(self) -> Path:
@@ -484,6 +496,8 @@ class Trainer:
             if "target" in training:
                 self._refresh_target()
                 self.target.load_state_dict(training["target"])
+                # checkpoints from before loss.pessimistic have no older copy: the target
+                self.older.load_state_dict(training.get("older_target", training["target"]))
         except (KeyError, RuntimeError, ValueError, TypeError) as e:
             raise CheckpointError(f"{path}: malformed training state: {e!r}") from None
 

@@ -192,3 +192,24 @@ def test_gradient_backup_control_is_one_of_the_vertices():
         backup_target(prob, target, x, tau, 0.1, "best")
     with pytest.raises(ValueError, match="unknown loss backup_control 'best'"):
         neural_config(overrides=["neural.loss.backup_control=best"])
+
+
+def test_pessimistic_backup_takes_the_smaller_network_per_candidate():
+    torch.manual_seed(5)  # two independently initialised networks
+    pcfg, target = network("double_integrator", ["neural.model.boundary=construction"])
+    older = network("double_integrator", ["neural.model.boundary=construction"])[1]
+    prob = problem_from_config(pcfg)
+    target, older = target.to(torch.float64), older.to(torch.float64)
+    g = torch.Generator().manual_seed(4)
+    x = torch.rand(3000, 2, generator=g, dtype=torch.float64) * 3 - 1.5
+    tau = 0.1 + torch.rand(3000, generator=g, dtype=torch.float64) * 1.9  # past the first step
+    plain = backup_target(prob, target, x, tau, 0.1)
+    same = backup_target(prob, target, x, tau, 0.1, older=target)
+    assert torch.equal(plain, same)  # min(V, V) = V
+    both = backup_target(prob, target, x, tau, 0.1, older=older)
+    other = backup_target(prob, older, x, tau, 0.1)
+    assert (
+        bool((both <= plain + 1e-12).all()) and float((both < plain - 1e-9).double().mean()) > 0.03
+    )
+    assert bool((both <= prob.safety_function(x)).all())
+    assert not torch.equal(both, other)  # the disturbance still comes from the target alone

@@ -132,12 +132,19 @@ def _interrupt_at(k):
 
 
 @pytest.mark.parametrize(
-    "boundary, kind", [("construction", "residual"), ("loss", "residual"), ("loss", "backup")]
+    "boundary, kind",
+    [
+        ("construction", "residual"),
+        ("loss", "residual"),
+        ("loss", "backup"),
+        ("loss", "pessimistic"),
+    ],
 )
 def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, boundary, kind):
     overrides = [
         f"neural.model.boundary={boundary}",
-        f"neural.loss.kind={kind}",
+        "neural.loss.kind=" + ("backup" if kind == "pessimistic" else kind),
+        f"neural.loss.pessimistic={kind == 'pessimistic'}",  # and the older target with it
         "neural.loss.target_every=5",  # backup: the target network must be checkpointed too
         "neural.loss.adaptive_every=3",
         "neural.sampling.near_failure_share=0.3",
