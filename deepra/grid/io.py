@@ -209,8 +209,8 @@ def solve_to_deadline(
     if dense_end is None:
         return solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
     # Memory: both pieces stay backed by their cache files (mmap), so the only copy in memory
-    # is the spliced value (not long + end + spliced: 10.7 GB against 5.3 GB on the resolved
-    # cartpole with a 0.5 s / 101 end, and 16 GB against 8 GB with 1 s / 201)
+    # is the spliced value, not long + end + spliced (measured on the resolved cartpole with
+    # a 0.5 s / 101 end: a peak of 5.3 GB against 13.2 GB)
     value, path, cached = solve_cached(
         problem_cfg, grid, times, settings, cache_dir, progress, mmap=True
     )

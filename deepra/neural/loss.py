@@ -157,11 +157,11 @@ def backup_target(
     constant ``u`` (the control box's vertices and centre) and the disturbance that is worst
     for the target's ``grad V`` at ``x`` (``control="gradient"``: only the control that
     gradient picks, see :class:`LossConfig`); with ``older`` (the target before the last
-    refresh) each candidate's value is the smaller of the two networks'. At ``tau - h = 0`` the exact terminal value
-    (squashed like the network's) replaces the network, so the boundary condition enters
-    exactly for either parametrisation. Unlike the residual, which only relates ``V`` to its
-    own derivatives, each refresh of the target carries the terminal information ``dt``
-    further back in time.
+    refresh) each candidate's value is the smaller of the two networks'. At ``tau - h = 0``
+    the exact terminal value (squashed like the network's) replaces the network, so the
+    boundary condition enters exactly for either parametrisation. Unlike the residual, which
+    only relates ``V`` to its own derivatives, each refresh of the target carries the
+    terminal information ``dt`` further back in time.
     """
     dyn = problem.dynamics
     with torch.no_grad():
