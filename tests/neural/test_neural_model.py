@@ -230,12 +230,8 @@ def test_target_scale_network_and_metrics():
     m = set_metrics(nv.value(x, -1.0), nv.value(x, -1.0), **value_map(nv))
     assert math.isnan(m["mse"]) and m["iou"] == 1.0
     cfg = ModelConfig.from_config({**model.config.to_config(), "target_scale": [1, 2, 3, 4]})
-    assert cfg.target_scale == (1.0, 2.0, 3.0, 4.0) and cfg.to_config()["target_scale"] == [
-        1,
-        2,
-        3,
-        4,
-    ]
+    assert cfg.target_scale == (1.0, 2.0, 3.0, 4.0)
+    assert cfg.to_config()["target_scale"] == [1.0, 2.0, 3.0, 4.0]  # plain data for checkpoints
     for bad in ("half", [1.0, -2.0], [], ["a"]):
         with pytest.raises(ValueError, match="target_scale"):
             ModelConfig.from_config({**model.config.to_config(), "target_scale": bad})
