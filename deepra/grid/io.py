@@ -198,16 +198,15 @@ def solve_to_deadline(
 
     horizon = float(problem_cfg["horizon"])
     times = output_times(horizon, n_times)
-    if dense_end is not None:  # checked before the long solve, not after it
-        dense_end = dict(dense_end)
-        check_keys(dense_end, DENSE_END_KEYS, "dense_end")
-        span, m = float(dense_end["span"]), int(dense_end["n_times"])
-        if not (0 < span <= horizon):
-            raise ValueError(f"dense_end.span must be in (0, horizon = {horizon:g}], got {span}")
-        if m < 2:
-            raise ValueError(f"dense_end.n_times must be at least 2, got {m}")
     if dense_end is None:
         return solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
+    dense_end = dict(dense_end)  # checked before the long solve, not after it
+    check_keys(dense_end, DENSE_END_KEYS, "dense_end")
+    span, m = float(dense_end["span"]), int(dense_end["n_times"])
+    if not (0 < span <= horizon):
+        raise ValueError(f"dense_end.span must be in (0, horizon = {horizon:g}], got {span}")
+    if m < 2:
+        raise ValueError(f"dense_end.n_times must be at least 2, got {m}")
     # Memory: both pieces stay backed by their cache files (mmap), so the only copy in memory
     # is the spliced value, not long + end + spliced (measured on the resolved cartpole with
     # a 0.5 s / 101 end: a peak of 5.3 GB against 13.2 GB)

@@ -105,32 +105,20 @@ class ModelConfig:
             raise ValueError(f"model value_cap must be positive or null, got {self.value_cap}")
         if self.squash is not None and not self.squash > 0:
             raise ValueError(f"model squash must be positive or null, got {self.squash}")
-        ts = self.target_scale
-        if ts is not None and ts != "unit":
-            if isinstance(ts, str):
+        if self.target_scale is not None and self.target_scale != "unit":
+            scale = _numbers(
+                self.target_scale, "target_scale", "null, 'unit' or a list of positive numbers"
+            )
+            if not scale or not all(v > 0 for v in scale):
                 raise ValueError(
-                    f"model target_scale must be null, 'unit' or a list of positive numbers, "
-                    f"got {ts!r}"
+                    f"model target_scale entries must be finite and > 0, got {self.target_scale!r}"
                 )
-            try:
-                scale = tuple(float(v) for v in ts)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"model target_scale must be null, 'unit' or a list of positive numbers, "
-                    f"got {ts!r}"
-                ) from None
-            if not scale or not all(math.isfinite(v) and v > 0 for v in scale):
-                raise ValueError(f"model target_scale entries must be finite and > 0, got {ts!r}")
             object.__setattr__(self, "target_scale", scale)
         if self.input_stretch is not None:
-            try:
-                stretch = tuple(float(v) for v in self.input_stretch)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"model input_stretch must be null or a list of numbers >= 0, "
-                    f"got {self.input_stretch!r}"
-                ) from None
-            if not all(math.isfinite(v) and v >= 0 for v in stretch):
+            stretch = _numbers(
+                self.input_stretch, "input_stretch", "null or a list of numbers >= 0"
+            )
+            if not all(v >= 0 for v in stretch):
                 raise ValueError(f"model input_stretch entries must be >= 0, got {list(stretch)}")
             object.__setattr__(self, "input_stretch", stretch)
 
@@ -144,6 +132,19 @@ class ModelConfig:
             if isinstance(cfg[key], tuple):
                 cfg[key] = list(cfg[key])
         return cfg
+
+
+def _numbers(value: Any, name: str, expected: str) -> tuple[float, ...]:
+    """``value`` as a tuple of finite floats, or a ``ValueError`` naming ``model.name``."""
+    try:
+        if isinstance(value, str):
+            raise TypeError
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"model {name} must be {expected}, got {value!r}") from None
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError(f"model {name} entries must be finite, got {value!r}")
+    return out
 
 
 def rescaled_target(problem: ReachAvoidProblem, scale: str | Sequence[float]) -> ReachAvoidProblem:

@@ -326,8 +326,7 @@ class Sampler:
         if n_fail:
             parts.append(self.near_failure(n_fail))
         x = torch.cat(parts)
-        u = self._rand(c.batch_size)
-        tau = tau_max * (u if c.time_power == 1 else u.pow(c.time_power))
+        tau = tau_max * self._rand(c.batch_size).pow(c.time_power)
         # the terminal share is spread over all parts: every k-th sample sits at tau = 0
         n_term = int(round(c.terminal_share * c.batch_size))
         if n_term:
