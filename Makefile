@@ -60,6 +60,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_speed.py
 	$(BIN)/python benchmarks/filter_latency.py
 	$(BIN)/python benchmarks/sac_speed.py
+	$(BIN)/python benchmarks/splice_memory.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks

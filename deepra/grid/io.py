@@ -208,8 +208,8 @@ def solve_to_deadline(
     if m < 2:
         raise ValueError(f"dense_end.n_times must be at least 2, got {m}")
     # Memory: both pieces stay backed by their cache files (mmap), so the only copy in memory
-    # is the spliced value, not long + end + spliced (measured on the resolved cartpole with
-    # a 0.5 s / 101 end: a peak of 5.3 GB against 13.2 GB)
+    # is the spliced value, not long + end + spliced (benchmarks/splice_memory.py: on the
+    # resolved cartpole with a 0.5 s / 101 end, a peak of 5.3 GB against 10.7 GB)
     value, path, cached = solve_cached(
         problem_cfg, grid, times, settings, cache_dir, progress, mmap=True
     )
