@@ -5,6 +5,8 @@ once and cached; ``--problem`` picks another):
 
 - the closed form (``SafetyFilter(solver="closed_form")``) per call; target <= 50 us;
 - the closed form with the one-step lookahead (``lookahead_dt=0.01``) per call;
+- the same plus the discrete-time fallback (``fallback_candidates=21``) per call, and per
+  call that falls back (where it does its work);
 - the cvxpy QP built once with parameters (DPP), OSQP, per call;
 - the baseline of building a fresh cvxpy problem every call (what the authors' filter
   library does), per call, with the same value lookup;
@@ -89,6 +91,9 @@ def main() -> None:
     closed = SafetyFilter(problem.dynamics, value, solver="closed_form")
     dpp = SafetyFilter(problem.dynamics, value, solver="cvxpy", cvxpy_solver="OSQP")
     ahead = SafetyFilter(problem.dynamics, value, solver="closed_form", lookahead_dt=0.01)
+    discrete = SafetyFilter(
+        problem.dynamics, value, lookahead_dt=0.01, fallback_candidates=21, solver="closed_form"
+    )
     changed = np.mean(
         [closed(s, t, u).intervened for s, t, u in zip(states, taus, u_noms, strict=True)]
     )
@@ -105,6 +110,19 @@ def main() -> None:
     )
     few = max(args.calls // 10, 200)
     t_ahead = per_call(ahead, states, taus, u_noms, few, args.rounds)
+    t_disc = per_call(discrete, states, taus, u_noms, few, args.rounds)
+    falls = [
+        i
+        for i, (s, t, u) in enumerate(zip(states, taus, u_noms, strict=True))
+        if ahead(s, t, u).fallback
+    ]
+    t_disc_fb = per_call(
+        discrete, states[falls], taus[falls], u_noms[falls], max(few // 4, 50), args.rounds
+    )
+    t_ahead_fb = per_call(
+        ahead, states[falls], taus[falls], u_noms[falls], max(few // 4, 50), args.rounds
+    )
+    print(f"the lookahead falls back on {100 * len(falls) / len(states):.0f} % of them")
     t_dpp = per_call(dpp, states, taus, u_noms, few, args.rounds)
     t_fresh = per_call(
         lambda s, t, u: fresh_cvxpy_filter(closed, s, t, u),
@@ -131,6 +149,9 @@ def main() -> None:
         ("closed form, value lookup included (target <= 50 us)", t_closed),
         ("  of which the GridValue lookup", t_lookup),
         ("closed form + one-step lookahead (RK4, 5 candidates)", t_ahead),
+        ("  + discrete fallback (21 candidates)", t_disc),
+        ("  lookahead, on the states that fall back", t_ahead_fb),
+        ("  + discrete fallback, on the states that fall back", t_disc_fb),
         ("cvxpy DPP problem built once, OSQP", t_dpp),
         ("cvxpy problem rebuilt every call, OSQP (baseline)", t_fresh),
     ]

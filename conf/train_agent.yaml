@@ -42,6 +42,7 @@ filter:
   margin: 0.5
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
   lookahead_dt: null            # control period (0.01): one-step RK4 check of each action; null: off
+  fallback_candidates: null     # N: an infeasible QP takes the best one-step action of N (needs lookahead_dt); null: bang-bang
   solver: closed_form           # closed_form | cvxpy
 
 train:

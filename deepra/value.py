@@ -47,6 +47,12 @@ class ValueFunction(abc.ABC):
         ev = self.evaluate(torch.as_tensor(x, dtype=torch.float64), float(t))
         return float(ev.value), float(ev.dvdt), ev.grad.detach().cpu().numpy().astype(np.float64)
 
+    def values_at(self, x: np.ndarray, t: float) -> np.ndarray:
+        """``V`` at ``K`` states ``x`` (float64, shape ``(K, n)``) at one time, as numpy: the
+        filter's discrete-time fallback scores its candidate next states with it. The default
+        calls :meth:`evaluate_one` per state; :class:`GridValue` vectorises it."""
+        return np.array([self.evaluate_one(xi, t)[0] for xi in x], dtype=np.float64)
+
     def value(self, x: Tensor, t: Tensor | float) -> Tensor:
         return self.evaluate(x, t).value
 
@@ -99,6 +105,9 @@ class ShiftedValue(ValueFunction):
     def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
         v, vt, g = self.base.evaluate_one(x, t)
         return v - self.delta, vt, g
+
+    def values_at(self, x: np.ndarray, t: float) -> np.ndarray:
+        return self.base.values_at(x, t) - self.delta
 
     def __repr__(self) -> str:
         return f"ShiftedValue({self.base!r}, delta={self.delta:g})"

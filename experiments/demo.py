@@ -42,7 +42,7 @@ from deepra.grid.io import solve_from_config
 from deepra.problem import ReachAvoidProblem, problem_from_config
 
 TOP = SOLVE_GRID_KEYS | {"env", "filter", "demo"}
-FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "solver"}
+FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
 DEMO = {"episodes", "policy", "seed", "threads", "plot_value", "gif"}
 GIF = {"enabled", "every", "width", "height"}
 FIGURE = {"dims", "fixed", "slice_times", "resolution", "bounds"}

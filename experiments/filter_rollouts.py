@@ -33,7 +33,15 @@ from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "value_shift", "solver"}
+FILTER = {
+    "alpha",
+    "margin",
+    "margin_band",
+    "lookahead_dt",
+    "fallback_candidates",
+    "value_shift",
+    "solver",
+}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
@@ -225,6 +233,7 @@ def run(
                 margin=margin,
                 margin_band=fcfg.get("margin_band"),
                 lookahead_dt=fcfg.get("lookahead_dt"),
+                fallback_candidates=fcfg.get("fallback_candidates"),
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):

@@ -2,8 +2,8 @@
 
     python experiments/tabulate_evaluations.py outputs/eval_base/* > fixed_actors.md
 
-One row per run: the actor's run, the filter's value (problem, dense end), lookahead,
-margin, episodes, % unsafe, % ending in the target, reward over the first 10 s and
+One row per run: the actor's run, the filter's value (problem, dense end), lookahead, the
+fallback (bang-bang, or the discrete-time choice of N actions), margin, episodes, % unsafe, % ending in the target, reward over the first 10 s and
 fallbacks per episode; sorted by actor, then problem, dense end and lookahead.
 """
 
@@ -15,18 +15,19 @@ import sys
 from pathlib import Path
 
 HEADER = (
-    "| actor | filter's value: problem | dense end | lookahead | margin | episodes "
+    "| actor | filter's value: problem | dense end | lookahead | fallback | margin | episodes "
     "| % unsafe | % ending in target | reward first 10 s | fallbacks / episode |"
 )
 
 
-def row(summary: dict) -> tuple:
+def row(summary: dict, label: str | None = None) -> tuple:
     f, end = summary["filter"], summary.get("dense_end")
     return (
-        Path(summary["actor"]).parent.name,
+        label or Path(summary["actor"]).parent.name,
         str(summary["problem"]),
         f"{end['span']:g} s x {end['n_times']}" if end else "-",
         str(f.get("lookahead_dt") or "off"),
+        f"best of {f['fallback_candidates']}" if f.get("fallback_candidates") else "bang-bang",
         f"{f['margin']:g}",
         str(summary["episodes"]),
         f"{summary['pct_unsafe']:.1f}",
@@ -36,24 +37,30 @@ def row(summary: dict) -> tuple:
     )
 
 
-def table(run_dirs: list[str]) -> str:
+def table(run_dirs: list[str], by_dir: bool = False) -> str:
+    """The Markdown table; ``by_dir``: label rows by the evaluation directory's name, not
+    the actor's run (for actors of different sweeps with the same run name)."""
     rows = []
     for d in run_dirs:
         path = Path(d) / "summary.json"
         if not path.is_file():
             raise FileNotFoundError(f"no summary.json in {d} (an evaluate_agent run dir?)")
-        rows.append(row(json.loads(path.read_text())))
-    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3]))
-    lines = [HEADER, "|" + "---|" * 10] + ["| " + " | ".join(r) + " |" for r in rows]
+        rows.append(row(json.loads(path.read_text()), Path(d).name if by_dir else None))
+    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[4]))
+    header = HEADER.replace("| actor |", "| evaluation |", 1) if by_dir else HEADER
+    lines = [header, "|" + "---|" * 11] + ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", help="evaluate_agent run directories")
+    ap.add_argument(
+        "--by-dir", action="store_true", help="label rows by evaluation directory, not actor"
+    )
     args = ap.parse_args(argv)
     try:
-        sys.stdout.write(table(args.runs))
+        sys.stdout.write(table(args.runs, args.by_dir))
     except (FileNotFoundError, KeyError, json.JSONDecodeError) as e:
         print(f"tabulate_evaluations: {e}", file=sys.stderr)
         return 2

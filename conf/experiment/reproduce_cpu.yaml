@@ -1,12 +1,14 @@
 # @package _global_
 # The issue-sized CPU sweep behind experiments/results/reproduce_cpu100k/ (`make reproduce`),
-# part 1 of 2: plain SAC, SAC-CBF and the learned-value arm on the authors' uniform 51^4,
-# 10 s grid (the avoid value for CBF). Part 2, reproduce_cpu_racbf.yaml, runs the two
-# reach-avoid arms on the grid that resolves the target. Both: 2x256 networks and batch 256
-# (agent=cpu), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin 0.2
-# (experiments/results/sac_margin/: 0.5 freezes the agent, 0 lets ~25 % of episodes fail).
-# Part 2 adds the one-step lookahead (filter.lookahead_dt); these arms were run without it.
-# One run takes ~17 min on one CPU thread; joblib runs 2 at a time.
+# part 1 of 3: plain SAC and the learned-value arm (problem cartpole: the authors' uniform
+# 51^4, 10 s setup; plain SAC has no filter, the learned arm filters on the network).
+# Part 2, reproduce_cpu_cbf.yaml, runs SAC-CBF and part 3, reproduce_cpu_racbf.yaml, the two
+# reach-avoid arms, both on the grid that resolves the target. All: 2x256 networks and batch
+# 256 (agent=cpu), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin
+# 0.2 (experiments/results/sac_margin/: 0.5 freezes the agent, 0 lets ~25 % of episodes
+# fail). Parts 2 and 3 add the one-step lookahead and the discrete-time fallback; the
+# learned arm ran without them. One run takes ~17 min on one CPU thread; joblib runs 2 at a
+# time.
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu
 train:
@@ -20,5 +22,5 @@ hydra:
   sweeper:
     params:
       problem: cartpole   # a group choice (the primary config's default is cartpole_demo)
-      method: sac,sac_cbf,sac_racbf_learned
+      method: sac,sac_racbf_learned
       train.seed: 13,23,33

@@ -1,8 +1,11 @@
 # @package _global_
-# `make reproduce`, part 2 of 2: SAC-RACBF and SAC-RACBF-noreset with the settings of
+# `make reproduce`, part 3 of 3: SAC-RACBF and SAC-RACBF-noreset with the settings of
 # reproduce_cpu.yaml plus the one-step lookahead (filter.lookahead_dt = the 0.01 s control
-# period: each action checked with one RK4 step of the model), on the value that can bring
-# the cart back to base on time:
+# period: each action checked with one RK4 step of the model) and the discrete-time
+# fallback (filter.fallback_candidates: an infeasible QP takes the best of 21 actions by one
+# RK4 step, not the bang-bang optimal control, which overshoots the 0.2 m/s-wide target in
+# xdot by most of its width in one step), on the value that can bring the cart back to base
+# on time:
 # - cartpole_resolved: the authors' 51^4 nodes with the velocity axes packed around 0, so
 #   the target's |xdot| <= 0.1 and |thetadot| <= 0.25 span several cells (on the uniform
 #   grid they are narrower than one 0.4-wide cell);
@@ -18,6 +21,7 @@ train:
 filter:
   margin: 0.2
   lookahead_dt: 0.01
+  fallback_candidates: 21
 dense_end:
   span: 0.5
   n_times: 101

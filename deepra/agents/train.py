@@ -55,7 +55,7 @@ CHECKPOINT_VERSION = 1
 TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
 METHOD = {"name", "filter"}
 VALUE = {"source", "path", "delta"}
-FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "solver"}
+FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
 TRAIN = {
     "seed",
     "total_steps",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -63,6 +64,12 @@ class SafetyFilter:
     what lets a state slip through a thin failure set. If the QP's action fails the check,
     the filter moves it toward the optimal control in ``LOOKAHEAD_CANDIDATES`` steps and
     takes the first that passes (or, if none does, the one with the largest ``V(x')``).
+    ``fallback_candidates = N`` (needs ``lookahead_dt``) replaces the bang-bang optimal
+    control of an infeasible QP, and the last resort of a failed check, by the discrete-time
+    choice over ``N`` actions spread over the box (the segment to the optimal control when
+    ``m > 1``): the one closest to ``u_nom`` that passes the one-step check, else the one with
+    the largest ``V(x')``. On the cartpole, hanging down, one full-force step changes ``xdot``
+    by 0.1, the target's whole half-width, so a bang-bang fallback near the deadline overshoots.
     ``solver``: ``"closed_form"`` (exact), ``"cvxpy"`` (a DPP problem built once), or
     ``"auto"``, which picks the closed form: the control set is a box and there is one
     constraint, so the closed form always applies.
@@ -85,6 +92,7 @@ class SafetyFilter:
         margin: float = 0.0,
         margin_band: float | None = None,
         lookahead_dt: float | None = None,
+        fallback_candidates: int | None = None,
     ) -> None:
         if value_fn.state_dim != dynamics.state_dim:
             raise ValueError(
@@ -110,6 +118,17 @@ class SafetyFilter:
         if lookahead_dt is not None and not (math.isfinite(lookahead_dt) and lookahead_dt > 0):
             raise ValueError(f"lookahead_dt must be None or finite and > 0, got {lookahead_dt}")
         self.lookahead_dt = None if lookahead_dt is None else float(lookahead_dt)
+        if fallback_candidates is not None:
+            if isinstance(fallback_candidates, bool) or not isinstance(fallback_candidates, int):
+                raise ValueError(
+                    f"fallback_candidates must be None or an integer >= 2, got {fallback_candidates!r}"
+                )
+            if fallback_candidates < 2:
+                raise ValueError(f"fallback_candidates must be >= 2, got {fallback_candidates}")
+            if self.lookahead_dt is None:
+                raise ValueError("fallback_candidates needs lookahead_dt (the one-step check)")
+        self.fallback_candidates = fallback_candidates
+        self._numpy_batches: bool | None = None
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
         self.hi = dynamics.u_hi.numpy().astype(np.float64)
@@ -191,13 +210,20 @@ class SafetyFilter:
         except Exception as e:  # a solver bug must not stop training: fall back and say why
             sol = QPSolution(None, f"solver exception: {type(e).__name__}: {e}")
         elapsed = time.perf_counter() - start
-        if not sol.ok:
+        if not sol.ok and self.fallback_candidates is None:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
-        u, reason = sol.u, None
-        if self.lookahead_dt is not None:
-            u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, box_argmax(a, self.lo, self.hi))
-            if not ok:
-                reason = "lookahead: no candidate passes the one-step check"
+        u_opt = box_argmax(a, self.lo, self.hi)
+        if sol.ok:
+            u, reason = sol.u, None
+            if self.lookahead_dt is not None:
+                u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, u_opt)
+                if not ok:
+                    reason = "lookahead: no candidate passes the one-step check"
+        else:
+            u, reason = u_opt, f"QP {sol.status}"
+        if reason is not None and self.fallback_candidates is not None:
+            u, ok = self._discrete_best_one(x_a, tau_f, v, grad, u_nom, u_opt)
+            reason += "; best one-step action" + (" (passes)" if ok else "")
         if u.size == 1:
             change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
         else:
@@ -279,6 +305,106 @@ class SafetyFilter:
         need = v + dt * (-self.alpha(v) + extra)
         ok = v1 >= need[:, None]
         pick = torch.where(ok.any(-1), ok.to(torch.int8).argmax(-1), v1.argmax(-1))
+        return cand[torch.arange(bsz), pick], ok.any(-1)
+
+    def _discrete_best_one(
+        self,
+        x: np.ndarray,
+        tau: float,
+        v: float,
+        p: np.ndarray,
+        u_nom: np.ndarray,
+        u_opt: np.ndarray,
+    ) -> tuple[np.ndarray, bool]:
+        """:meth:`_discrete_best` for one state in numpy floats (the per-step path)."""
+        dt = self.lookahead_dt
+        cand = self._candidates(torch.from_numpy(u_nom)[None], torch.from_numpy(u_opt)[None])[0]
+        at_x = self.dynamics.affine_terms(x)
+        s = p if self._additive_d else p @ at_x[2]
+        d = self._cd - self._rd * np.sign(s)
+        need = v + dt * (-float(self.alpha(v)) + self._margin_at(v))
+        t1 = -min(max(tau - dt, 0.0), self.horizon)
+        c = cand.numpy()
+        v1 = self.value_fn.values_at(self._rk4_many(x, at_x, c, d, dt), t1)
+        ok = v1 >= need  # NaN fails, as in the batch path
+        if ok.any():
+            dist = np.where(ok, np.abs(c - u_nom).max(-1), math.inf)
+            return c[int(np.argmin(dist))], True
+        return c[int(np.argmax(np.nan_to_num(v1, nan=-math.inf)))], False
+
+    def _rk4_many(
+        self, x: np.ndarray, at_x: tuple, u: np.ndarray, d: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """:meth:`_rk4_one` from one state for each row of ``u`` ``(K, m)``, in one numpy pass
+        when the dynamics take numpy batches (written with ``xp``), else one by one."""
+        dyn = self.dynamics
+        if self._numpy_batches is None:  # decided once: do f0, G and D return numpy arrays?
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    z = np.zeros((2, dyn.state_dim))
+                    self._numpy_batches = all(
+                        isinstance(fn(z), np.ndarray) for fn in (dyn.f0, dyn.G, dyn.D)
+                    )
+            except Exception:
+                self._numpy_batches = False
+        if not self._numpy_batches:
+            return np.stack([self._rk4_one(x, at_x, ui, d, dt) for ui in u])
+
+        def f(z: np.ndarray) -> np.ndarray:
+            return dyn.f0(z) + (dyn.G(z) @ u[..., None])[..., 0] + dyn.D(z) @ d
+
+        z = np.broadcast_to(x, (len(u), len(x)))
+        k1 = at_x[0] + u @ at_x[1].T + at_x[2] @ d
+        k2 = f(z + 0.5 * dt * k1)
+        k3 = f(z + 0.5 * dt * k2)
+        k4 = f(z + dt * k3)
+        x1 = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        for i in dyn.periodic_dims:
+            x1[:, i] = (x1[:, i] + math.pi) % (2 * math.pi) - math.pi
+        return x1
+
+    def _candidates(self, u_nom: Tensor, u_opt: Tensor) -> Tensor:
+        """``(B, N, m)`` actions for :meth:`_discrete_best`: ``N`` evenly over the box for one
+        control, else ``N`` on the segment from the clipped ``u_nom`` to ``u_opt``."""
+        n = self.fallback_candidates
+        lo = self.dynamics.u_lo.to(u_nom.device, torch.float64)
+        hi = self.dynamics.u_hi.to(u_nom.device, torch.float64)
+        w = torch.linspace(0.0, 1.0, n, dtype=torch.float64, device=u_nom.device)
+        if u_nom.shape[-1] == 1:
+            return (lo + w[:, None] * (hi - lo)).expand(u_nom.shape[0], n, 1)
+        u0 = torch.minimum(torch.maximum(u_nom, lo), hi)
+        return u0[:, None, :] + w[None, :, None] * (u_opt - u0)[:, None, :]
+
+    def _discrete_best(
+        self,
+        x: Tensor,
+        tau: Tensor,
+        v: Tensor,
+        p: Tensor,
+        u_nom: Tensor,
+        u_opt: Tensor,
+        extra: Tensor,
+    ) -> tuple[Tensor, Tensor]:
+        """The fallback's discrete-time choice per row: of the candidate actions, the one
+        closest to ``u_nom`` whose RK4 step passes ``V(x') >= V + dt (-alpha(V) + extra)``
+        under the disturbance worst for ``grad V``, else the one with the largest ``V(x')``;
+        and whether one passed."""
+        dyn, dt = self.dynamics, self.lookahead_dt
+        cand = self._candidates(u_nom, u_opt)
+        bsz, k, m = cand.shape
+        s = (p.unsqueeze(-2) @ dyn.D(x)).squeeze(-2)
+        cd, rd = dyn.disturbance_box(x)
+        d = torch.broadcast_to(cd - rd * torch.sign(s), s.shape)
+        x1 = dyn.rk4_step(
+            x.repeat_interleave(k, 0), cand.reshape(bsz * k, m), d.repeat_interleave(k, 0), dt
+        )
+        t1 = -(tau - dt).clamp(min=0.0, max=self.horizon)
+        v1 = self.value_fn.value(x1, t1.repeat_interleave(k, 0)).to(torch.float64)
+        v1 = torch.nan_to_num(v1.reshape(bsz, k), nan=-math.inf)
+        ok = v1 >= (v + dt * (-self.alpha(v) + extra))[:, None]
+        dist = (cand - u_nom[:, None, :]).abs().amax(-1)
+        pick = torch.where(ok.any(-1), torch.where(ok, dist, math.inf).argmin(-1), v1.argmax(-1))
         return cand[torch.arange(bsz), pick], ok.any(-1)
 
     def _margin_at(self, v: float) -> float:
@@ -376,12 +502,19 @@ class SafetyFilter:
         u_opt = torch.where(a > 0, hi, torch.where(a < 0, lo, (lo + hi) / 2))
         u_opt = torch.where(torch.isfinite(a), u_opt, (lo + hi) / 2)
         u = torch.where(fallback.unsqueeze(-1), u_opt, u)
+        extra_t = extra if torch.is_tensor(extra) else torch.full_like(v, extra)
         if self.lookahead_dt is not None and bool((~fallback).any()):
             i = (~fallback).nonzero().squeeze(-1)
-            extra_i = extra[i] if torch.is_tensor(extra) else torch.full_like(v[i], extra)
-            act, ok = self._lookahead(x[i], tau[i], v[i], p[i], u[i], u_opt[i], extra_i)
+            act, ok = self._lookahead(x[i], tau[i], v[i], p[i], u[i], u_opt[i], extra_t[i])
             u = u.index_put((i,), act)
             fallback = fallback.index_put((i,), ~ok)
+        if self.fallback_candidates is not None:
+            i = (fallback & finite).nonzero().squeeze(-1)
+            if i.numel():
+                act, _ = self._discrete_best(
+                    x[i], tau[i], v[i], p[i], u_nom[i], u_opt[i], extra_t[i]
+                )
+                u = u.index_put((i,), act)
         au = (a * u).sum(-1)
         return BatchFilterResult(
             action=u,
@@ -414,7 +547,7 @@ def filter_from_config(
     dynamics: ControlAffineDynamics, value_fn: ValueFunction, cfg: Mapping[str, Any]
 ) -> SafetyFilter:
     """A :class:`SafetyFilter` from an app's ``filter`` config node (``alpha``, ``margin``,
-    ``solver`` and optionally ``margin_band`` and ``lookahead_dt``)."""
+    ``solver`` and optionally ``margin_band``, ``lookahead_dt`` and ``fallback_candidates``)."""
     return SafetyFilter(
         dynamics,
         value_fn,
@@ -422,6 +555,7 @@ def filter_from_config(
         margin=float(cfg["margin"]),
         margin_band=cfg.get("margin_band"),
         lookahead_dt=cfg.get("lookahead_dt"),
+        fallback_candidates=cfg.get("fallback_candidates"),
         solver=cfg["solver"],
     )
 

@@ -163,6 +163,13 @@ class GridValue(ValueFunction):
             self._one = _OneState(self)
         return self._one(x, t)
 
+    def values_at(self, x: np.ndarray, t: float) -> np.ndarray:
+        """``V`` at ``K`` states (float64 ``(K, n)``) at one time: :meth:`evaluate_one`'s
+        interpolant vectorised over the states, value only."""
+        if self._one is None:
+            self._one = _OneState(self)
+        return self._one.values(x, t)
+
     def __repr__(self) -> str:
         return f"GridValue({self.grid.describe()}, {self.times.numel()} times over [{-self.horizon:g}, 0])"
 
@@ -233,6 +240,52 @@ class _OneState:
             for a in self.axes
         ]
 
+    def _bracket(self, t: float) -> tuple[int, int, float, float]:
+        """Lower and upper slice, the weight on the upper one and the slice interval (``inf``
+        outside the solved times, where the value is frozen and ``dV/dt = 0``)."""
+        ts = self.times
+        nt = len(ts)
+        if nt == 1:
+            k, wt, dt = 0, 0.0, math.inf
+        else:
+            tc = min(max(t, ts[0]), ts[-1])
+            k = min(max(bisect.bisect_right(ts, tc) - 1, 0), nt - 2)
+            dt = ts[k + 1] - ts[k]
+            wt = (tc - ts[k]) / dt
+            if t < ts[0] or t > ts[-1]:
+                dt = math.inf
+        return k, min(k + 1, nt - 1), wt, dt
+
+    def values(self, x: np.ndarray, t: float) -> np.ndarray:
+        """The value of :meth:`__call__` at the rows of ``x`` ``(K, n)``, vectorised."""
+        base = np.zeros(len(x), dtype=np.int64)
+        wrap = np.zeros((len(x), len(self.offsets)), dtype=np.int64)
+        outside = np.zeros(len(x))
+        frac = np.empty(x.shape)
+        for i, (periodic, lo, hi, na, h, beta, xi0, scale, centre) in enumerate(self.params):
+            xi = x[:, i]
+            if periodic:
+                xi = (xi - lo) % (hi - lo) + lo
+            else:
+                outside = np.maximum(outside, np.maximum(lo - xi, xi - hi))
+                xi = np.clip(xi, lo, hi)
+            pos = (xi0 + np.arcsinh((xi - centre) / scale) / beta) / h if beta else (xi - lo) / h
+            if periodic:
+                pos = pos % na
+                k0 = np.minimum(pos.astype(np.int64), na - 1)
+                # the cell that closes the circle: its upper node is node 0
+                closes = (k0 == na - 1)[:, None] & self.bits[None, :, i]
+                wrap -= closes * (na * self.strides[i])
+            else:
+                k0 = np.clip(pos.astype(np.int64), 0, na - 2)
+            frac[:, i] = np.clip(pos - k0, 0.0, 1.0)
+            base += k0 * self.strides[i]
+        idx = base[:, None] + self.offsets[None, :] + wrap
+        w = np.where(self.bits[None], frac[:, None, :], 1.0 - frac[:, None, :]).prod(-1)
+        k, k1, wt, _ = self._bracket(t)
+        value = (1.0 - wt) * (self.flat[k][idx] * w).sum(-1) + wt * (self.flat[k1][idx] * w).sum(-1)
+        return np.where(outside > 0, np.minimum(value, -outside), value)
+
     def __call__(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
         qs: list[float] = []  # built per call (no shared buffer), one array at the end
         dpos: list[float] = []
@@ -269,18 +322,7 @@ class _OneState:
             for i in wrap:
                 idx = idx - self.bits[:, i] * (self.params[i][3] * self.strides[i])
 
-        ts = self.times
-        nt = len(ts)
-        if nt == 1:
-            k, wt, dt = 0, 0.0, math.inf
-        else:
-            tc = min(max(t, ts[0]), ts[-1])
-            k = min(max(bisect.bisect_right(ts, tc) - 1, 0), nt - 2)
-            dt = ts[k + 1] - ts[k]
-            wt = (tc - ts[k]) / dt
-            if t < ts[0] or t > ts[-1]:
-                dt = math.inf
-        k1 = min(k + 1, nt - 1)
+        k, k1, wt, dt = self._bracket(t)
         corners = self.flat[np.array(((k,), (k1,))), idx]  # (2, 2^n): both time slices
 
         qs += (-1.0, 1.0)

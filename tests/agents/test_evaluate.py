@@ -53,6 +53,8 @@ def test_app_writes_episodes_and_summary(grid_cache, actor_file, tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 3
     table = load_experiment("tabulate_evaluations").table([str(tmp_path)])
     assert f"| {summary['pct_in_target']:.1f} |" in table.splitlines()[2]
+    by_dir = load_experiment("tabulate_evaluations").table([str(tmp_path)], by_dir=True)
+    assert by_dir.splitlines()[2].startswith(f"| {tmp_path.name} |")
     assert summary["pct_in_target"] == pytest.approx(
         100 * np.mean([int(r["in_target_final"]) for r in rows])
     )

@@ -61,7 +61,8 @@ def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
 @pytest.mark.parametrize(
     "experiment, steps, margin, seeds, methods, problem",
     [
-        ("reproduce_cpu", 100_000, 0.2, 3, ["sac", "sac_cbf", "sac_racbf_learned"], "cartpole"),
+        ("reproduce_cpu", 100_000, 0.2, 3, ["sac", "sac_racbf_learned"], "cartpole"),
+        ("reproduce_cpu_cbf", 100_000, 0.2, 3, ["sac_cbf"], "cartpole_resolved"),
         (
             "reproduce_cpu_racbf",
             100_000,
@@ -106,6 +107,8 @@ def test_reproduce_experiments_compose_every_job(
             assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
             if experiment == "reproduce_cpu_racbf":  # dense slices before the deadline
                 assert cfg.dense_end.span == 0.5 and cfg.dense_end.n_times == 101
+            if experiment in ("reproduce_cpu_cbf", "reproduce_cpu_racbf"):
+                assert cfg.filter.lookahead_dt == 0.01 and cfg.filter.fallback_candidates == 21
             if cfg.value.source == "neural":  # the learned arm's network is in the repository
                 assert (ROOT / cfg.value.path).is_file()
     GlobalHydra.instance().clear()

@@ -536,3 +536,126 @@ def test_lookahead_batch_matches_single_calls_on_a_cartpole_grid_value():
         np.testing.assert_allclose(out.action[i].numpy(), r.action, atol=1e-12)
     with pytest.raises(ValueError, match="lookahead_dt"):
         SafetyFilter(dyn, gv, lookahead_dt=0.0)
+
+
+# --- the discrete-time fallback ---------------------------------------------------------------
+
+
+def _discrete_choice(cands, v_next, need, u_nom):
+    """The rule by hand: the passing candidate nearest ``u_nom`` (max-norm), else the best."""
+    vals = [v_next(c) for c in cands]
+    passing = [c for c, v1 in zip(cands, vals, strict=True) if v1 >= need - 1e-12]
+    if passing:
+        return min(passing, key=lambda c: float(np.max(np.abs(c - u_nom)))), True
+    return cands[int(np.argmax(vals))], False
+
+
+class BowlValue(ValueFunction):
+    """``V = 0.2 - (v - 0.3)^2 - 0.1 p + 0.2 t`` on the double integrator, in closed form: the
+    best one-step action is inside the control box, where a bang-bang fallback is not."""
+
+    state_dim, horizon = 2, 1.0
+
+    def evaluate(self, x, t):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        t = torch.as_tensor(t, dtype=torch.float64)
+        p, v = x[..., 0], x[..., 1]
+        value = 0.2 - (v - 0.3) ** 2 - 0.1 * p + 0.2 * t
+        grad = torch.stack([torch.full_like(p, -0.1), -2 * (v - 0.3)], -1)
+        return ValueEvaluation(value=value, dvdt=torch.full_like(value, 0.2), grad=grad)
+
+
+def test_discrete_fallback_replaces_bang_bang_by_the_best_one_step_action():
+    from deepra.dynamics import DoubleIntegrator
+
+    dyn, bowl = DoubleIntegrator(u_max=1.0, disturbance=0.1), BowlValue()
+    dt, k, n, margin = 0.05, 5.0, 11, 0.3
+    bang = SafetyFilter(dyn, bowl, alpha=k, margin=margin, lookahead_dt=dt)
+    disc = SafetyFilter(dyn, bowl, alpha=k, margin=margin, lookahead_dt=dt, fallback_candidates=n)
+    rng = np.random.default_rng(4)
+    changed = 0
+    for _ in range(300):
+        x = rng.uniform([-1.0, 0.15], [1.0, 0.45])  # v near the bowl's bottom, 0.3
+        tau, u_nom = float(rng.uniform(0.1, 0.9)), rng.uniform(-1.0, 1.0, 1)
+        r0, r = bang(x, tau, u_nom), disc(x, tau, u_nom)
+        if not r0.fallback:  # the QP and its check passed: nothing changes
+            assert not r.fallback and r.action[0] == r0.action[0]
+            continue
+        assert r.fallback and "best one-step action" in r.reason
+        p, v = x
+        value = 0.2 - (v - 0.3) ** 2 - 0.1 * p - 0.2 * tau
+        need = value + dt * (-k * value + margin)
+        d = -0.1 * np.sign(-2 * (v - 0.3))  # the disturbance worst for dV/dv
+
+        def v_next(c, p=p, v=v, tau=tau, d=d):  # the double integrator's exact step
+            w = c[0] + d
+            p1, v1 = p + v * dt + 0.5 * w * dt**2, v + w * dt
+            return 0.2 - (v1 - 0.3) ** 2 - 0.1 * p1 - 0.2 * (tau - dt)
+
+        cands = [np.array([u]) for u in np.linspace(-1.0, 1.0, n)]
+        want, passed = _discrete_choice(cands, v_next, need, u_nom)
+        assert r.action[0] == pytest.approx(want[0], abs=1e-12)
+        assert ("(passes)" in r.reason) == passed
+        changed += abs(r.action[0]) < 1 - 1e-9
+    assert changed > 5  # it picked actions inside the box, where bang-bang cannot
+
+
+def test_discrete_fallback_walks_the_segment_to_the_optimal_control_for_two_inputs():
+    from deepra.grid import Grid, GridValue
+
+    dyn = Affine(np.array([[1.0, 0.5], [-0.3, 1.0]]))
+    c0, c, ct = 0.05, np.array([0.4, -0.7]), 0.3  # V = c0 + c . x + ct t, exact on the grid
+    grid = Grid.from_bounds([-4.0, -4.0], [4.0, 4.0], [5, 5])
+    times = torch.tensor([-1.0, 0.0], dtype=torch.float64)
+    s = grid.states().numpy()
+    vals = torch.tensor(np.stack([c0 + s @ c + ct * t for t in (-1.0, 0.0)]))
+    gv = GridValue(grid, times, vals)
+    dt, k, n = 0.05, 5.0, 7
+    filt = SafetyFilter(dyn, gv, alpha=k, margin=2.0, lookahead_dt=dt, fallback_candidates=n)
+    G, f0, D = dyn._G.numpy(), dyn._f0.numpy(), dyn._D.numpy()
+    sd = c @ D
+    d = np.where(sd > 0, dyn.d_lo.numpy(), dyn.d_hi.numpy())  # worst for grad V
+    lo, hi = dyn.u_lo.numpy(), dyn.u_hi.numpy()
+    u_opt = np.where(c @ G > 0, hi, lo)
+    rng = np.random.default_rng(8)
+    seen = 0
+    for _ in range(200):
+        x = rng.uniform(-1.0, 1.0, 2)
+        tau, u_nom = float(rng.uniform(0.1, 0.9)), rng.uniform(-1.5, 1.5, 2)
+        r = filt(x, tau, u_nom)
+        if not r.fallback:
+            continue
+        seen += 1
+        v = c0 + c @ x - ct * tau
+        need = v + dt * (-k * v + 2.0)
+        u0 = np.clip(u_nom, lo, hi)
+        cands = [u0 + w * (u_opt - u0) for w in np.linspace(0.0, 1.0, n)]
+
+        def v_next(u, x=x, tau=tau):
+            return c0 + c @ (x + dt * (f0 + G @ u + D @ d)) - ct * (tau - dt)
+
+        want, _ = _discrete_choice(cands, v_next, need, u_nom)
+        np.testing.assert_allclose(r.action, want, atol=1e-12)
+    assert seen > 20
+
+
+def test_discrete_fallback_batch_matches_single_calls_and_checks_its_setting():
+    dyn, gv, rng = _random_cartpole_grid_value(9)
+    filt = SafetyFilter(dyn, gv, alpha=5.0, margin=0.05, lookahead_dt=0.01, fallback_candidates=9)
+    n = 200
+    x = rng.uniform([-1.5, -3, -5, -7], [1.5, 3, 5, 7], (n, 4))
+    tau, u_nom = rng.uniform(0, 2.0, n), rng.uniform(-1.5, 1.5, (n, 1))
+    out = filt.filter_batch(torch.tensor(x), torch.tensor(tau), torch.tensor(u_nom))
+    assert out.fallback.any()
+    inner = 0
+    for i in range(n):
+        r = filt(x[i], float(tau[i]), u_nom[i])
+        assert bool(out.fallback[i]) == r.fallback
+        np.testing.assert_allclose(out.action[i].numpy(), r.action, atol=1e-12)
+        inner += r.fallback and abs(abs(r.action[0]) - 1.0) > 1e-9
+    assert inner > 0  # some fallbacks chose an action inside the box, not a vertex
+    with pytest.raises(ValueError, match="needs lookahead_dt"):
+        SafetyFilter(dyn, gv, fallback_candidates=9)
+    for bad in (1, 2.5, True):
+        with pytest.raises(ValueError, match="fallback_candidates"):
+            SafetyFilter(dyn, gv, lookahead_dt=0.01, fallback_candidates=bad)

@@ -10,6 +10,7 @@ import torch
 from reference import sinh_parameters
 
 from deepra.grid import Axis, Grid, GridValue
+from deepra.value import ShiftedValue
 
 TIMES = torch.tensor([-1.0, -0.4, 0.0], dtype=torch.float64)
 
@@ -313,3 +314,10 @@ def test_evaluate_one_is_the_batched_interpolant(dtype):
         np.testing.assert_allclose(
             g, ev.grad[i].numpy(), atol=1e-4 if dtype == torch.float32 else 1e-10
         )
+    # values_at: the same interpolant over many states at one time, per time
+    for tk in (-2.5, -1.2, -0.73, 0.0, 0.4):
+        many = gv.values_at(x, tk)
+        one = [gv.evaluate_one(xi, tk)[0] for xi in x]
+        np.testing.assert_allclose(many, one, atol=1e-5 if dtype == torch.float32 else 1e-11)
+        shifted = ShiftedValue(gv, 0.3).values_at(x, tk)
+        np.testing.assert_allclose(shifted, many - 0.3, atol=1e-12)

@@ -11,7 +11,10 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RUNS = {
-    "dense_end={span:0.5,n_times:101} (../runs/)": HERE.parent / "runs" / "sac_racbf_seed13",
+    "dense_end={span:0.5,n_times:101} (../bang_bang_fallback/runs/)": HERE.parent
+    / "bang_bang_fallback"
+    / "runs"
+    / "sac_racbf_seed13",
     "dense_end={span:1.0,n_times:201} (this run)": HERE / "runs" / "sac_racbf_seed13",
 }
 

@@ -7,6 +7,7 @@ solver:
   device: auto
   compile: true
 n_times: 101
+dense_end: null
 cache_dir: .cache/deepra
 progress: false
 figure:
@@ -24,7 +25,7 @@ figure:
   resolution: 201
   bounds: null
 problem:
-  name: cartpole
+  name: cartpole_resolved
   dynamics:
     name: cartpole
     cart_mass: 1.0
@@ -95,13 +96,13 @@ problem:
     lo:
     - -1.9
     - -pi
-    - -10
-    - -10
+    - -6
+    - -8
     hi:
     - 1.9
     - pi
-    - 10
-    - 10
+    - 6
+    - 8
     shape:
     - 51
     - 51
@@ -109,8 +110,16 @@ problem:
     - 51
     periodic_dims:
     - 1
-    stretch: null
-    centre: null
+    stretch:
+    - 0
+    - 0
+    - 4
+    - 4
+    centre:
+    - 0
+    - 0
+    - 0
+    - 0
 env:
   id: deepra/CartpoleSwingup-v0
   problem: cartpole
@@ -131,7 +140,8 @@ filter:
   alpha: 5.0
   margin: 0.2
   margin_band: null
-  lookahead_dt: null
+  lookahead_dt: 0.01
+  fallback_candidates: 21
   solver: closed_form
 train:
   seed: 33

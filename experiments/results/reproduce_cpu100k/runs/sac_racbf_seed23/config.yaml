@@ -143,6 +143,7 @@ filter:
   margin: 0.2
   margin_band: null
   lookahead_dt: 0.01
+  fallback_candidates: 21
   solver: closed_form
 train:
   seed: 23
