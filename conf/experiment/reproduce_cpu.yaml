@@ -6,15 +6,16 @@
 # reach-avoid arms, both on the grid that resolves the target. All: 2x256 networks and batch
 # 256 (agent=cpu), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin
 # 0.2 (experiments/results/sac_margin/: 0.5 freezes the agent, 0 lets ~25 % of episodes
-# fail). Parts 2 and 3 add the one-step lookahead and the discrete-time fallback; the
-# learned arm ran without them. One run takes ~17 min on one CPU thread; joblib runs 2 at a
-# time.
+# fail), the one-step lookahead and the discrete-time fallback (plain SAC has no filter to
+# use them). One run takes ~17 min on one CPU thread; joblib runs 2 at a time.
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu
 train:
   total_steps: 100000
 filter:
   margin: 0.2
+  lookahead_dt: 0.01
+  fallback_candidates: 21
 
 hydra:
   sweep:

@@ -222,6 +222,10 @@ class NeuralValue(ValueFunction):
         x = torch.as_tensor(x)
         return (out - self.delta).reshape(x.shape[:-1]).to(device=x.device, dtype=out.dtype)
 
+    def values_at(self, x: np.ndarray, t: float) -> np.ndarray:
+        """``V - delta`` at ``K`` states ``(K, n)`` at one time: one batched no-grad pass."""
+        return self.value(torch.as_tensor(x), float(t)).cpu().numpy().astype(np.float64)
+
     def _safety(self, x: Tensor, grad: bool) -> tuple[Tensor, Tensor | None]:
         """``g(x)`` (squashed like the network's values) and, with ``grad``, its gradient."""
         if not grad:

@@ -107,7 +107,7 @@ def test_reproduce_experiments_compose_every_job(
             assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
             if experiment == "reproduce_cpu_racbf":  # dense slices before the deadline
                 assert cfg.dense_end.span == 0.5 and cfg.dense_end.n_times == 101
-            if experiment in ("reproduce_cpu_cbf", "reproduce_cpu_racbf"):
+            if experiment.startswith("reproduce_cpu"):
                 assert cfg.filter.lookahead_dt == 0.01 and cfg.filter.fallback_candidates == 21
             if cfg.value.source == "neural":  # the learned arm's network is in the repository
                 assert (ROOT / cfg.value.path).is_file()

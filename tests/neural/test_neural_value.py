@@ -104,6 +104,10 @@ def test_evaluate_one_matches_evaluate(overrides, t):
             assert vt == 0.0
         if model.cap is not None:
             assert v <= model.cap - 0.1 + 1e-12
+    many = nv.values_at(states(5, seed=7).numpy(), t)  # the filter's fallback scores with it
+    one = [nv.evaluate_one(x.numpy(), t)[0] for x in states(5, seed=7)]
+    assert many.dtype == np.float64 and many.shape == (5,)
+    np.testing.assert_allclose(many, one, atol=1e-5)
 
 
 def test_evaluate_one_follows_weight_updates():

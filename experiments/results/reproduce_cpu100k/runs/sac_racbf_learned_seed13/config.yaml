@@ -7,6 +7,7 @@ solver:
   device: auto
   compile: true
 n_times: 101
+dense_end: null
 cache_dir: .cache/deepra
 progress: false
 figure:
@@ -131,7 +132,8 @@ filter:
   alpha: 5.0
   margin: 0.2
   margin_band: null
-  lookahead_dt: null
+  lookahead_dt: 0.01
+  fallback_candidates: 21
   solver: closed_form
 train:
   seed: 13
