@@ -128,7 +128,7 @@ class SafetyFilter:
             if self.lookahead_dt is None:
                 raise ValueError("fallback_candidates needs lookahead_dt (the one-step check)")
         self.fallback_candidates = fallback_candidates
-        self._numpy_batches: bool | None = None
+        self._numpy_batches = fallback_candidates is not None and _takes_numpy_batches(dynamics)
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
         self.hi = dynamics.u_hi.numpy().astype(np.float64)
@@ -212,16 +212,13 @@ class SafetyFilter:
         elapsed = time.perf_counter() - start
         if not sol.ok and self.fallback_candidates is None:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
-        u_opt = box_argmax(a, self.lo, self.hi)
-        if sol.ok:
-            u, reason = sol.u, None
-            if self.lookahead_dt is not None:
-                u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, u_opt)
-                if not ok:
-                    reason = "lookahead: no candidate passes the one-step check"
-        else:
-            u, reason = u_opt, f"QP {sol.status}"
+        u, reason = sol.u, None if sol.ok else f"QP {sol.status}"
+        if sol.ok and self.lookahead_dt is not None:
+            u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, box_argmax(a, self.lo, self.hi))
+            if not ok:
+                reason = "lookahead: no candidate passes the one-step check"
         if reason is not None and self.fallback_candidates is not None:
+            u_opt = box_argmax(a, self.lo, self.hi)
             u, ok = self._discrete_best_one(x_a, tau_f, v, grad, u_nom, u_opt)
             reason += "; best one-step action" + (" (passes)" if ok else "")
         if u.size == 1:
@@ -318,13 +315,12 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, bool]:
         """:meth:`_discrete_best` for one state in numpy floats (the per-step path)."""
         dt = self.lookahead_dt
-        cand = self._candidates(torch.from_numpy(u_nom)[None], torch.from_numpy(u_opt)[None])[0]
+        c = self._candidates(u_nom[None], u_opt[None])[0]
         at_x = self.dynamics.affine_terms(x)
         s = p if self._additive_d else p @ at_x[2]
         d = self._cd - self._rd * np.sign(s)
         need = v + dt * (-float(self.alpha(v)) + self._margin_at(v))
         t1 = -min(max(tau - dt, 0.0), self.horizon)
-        c = cand.numpy()
         v1 = self.value_fn.values_at(self._rk4_many(x, at_x, c, d, dt), t1)
         ok = v1 >= need  # NaN fails, as in the batch path
         if ok.any():
@@ -338,16 +334,6 @@ class SafetyFilter:
         """:meth:`_rk4_one` from one state for each row of ``u`` ``(K, m)``, in one numpy pass
         when the dynamics take numpy batches (written with ``xp``), else one by one."""
         dyn = self.dynamics
-        if self._numpy_batches is None:  # decided once: do f0, G and D return numpy arrays?
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    z = np.zeros((2, dyn.state_dim))
-                    self._numpy_batches = all(
-                        isinstance(fn(z), np.ndarray) for fn in (dyn.f0, dyn.G, dyn.D)
-                    )
-            except Exception:
-                self._numpy_batches = False
         if not self._numpy_batches:
             return np.stack([self._rk4_one(x, at_x, ui, d, dt) for ui in u])
 
@@ -364,16 +350,16 @@ class SafetyFilter:
             x1[:, i] = (x1[:, i] + math.pi) % (2 * math.pi) - math.pi
         return x1
 
-    def _candidates(self, u_nom: Tensor, u_opt: Tensor) -> Tensor:
-        """``(B, N, m)`` actions for :meth:`_discrete_best`: ``N`` evenly over the box for one
-        control, else ``N`` on the segment from the clipped ``u_nom`` to ``u_opt``."""
-        n = self.fallback_candidates
-        lo = self.dynamics.u_lo.to(u_nom.device, torch.float64)
-        hi = self.dynamics.u_hi.to(u_nom.device, torch.float64)
-        w = torch.linspace(0.0, 1.0, n, dtype=torch.float64, device=u_nom.device)
+    def _candidates(self, u_nom: np.ndarray, u_opt: np.ndarray) -> np.ndarray:
+        """``(B, N, m)`` actions for the discrete-time fallback (``u_nom``, ``u_opt``:
+        ``(B, m)``): ``N`` evenly over the box for one control, else ``N`` on the segment
+        from the clipped ``u_nom`` to ``u_opt``."""
+        w = np.linspace(0.0, 1.0, self.fallback_candidates)
         if u_nom.shape[-1] == 1:
-            return (lo + w[:, None] * (hi - lo)).expand(u_nom.shape[0], n, 1)
-        u0 = torch.minimum(torch.maximum(u_nom, lo), hi)
+            return np.broadcast_to(
+                self.lo + w[:, None] * (self.hi - self.lo), (len(u_nom), len(w), 1)
+            )
+        u0 = np.clip(u_nom, self.lo, self.hi)
         return u0[:, None, :] + w[None, :, None] * (u_opt - u0)[:, None, :]
 
     def _discrete_best(
@@ -391,7 +377,8 @@ class SafetyFilter:
         under the disturbance worst for ``grad V``, else the one with the largest ``V(x')``;
         and whether one passed."""
         dyn, dt = self.dynamics, self.lookahead_dt
-        cand = self._candidates(u_nom, u_opt)
+        cand = self._candidates(u_nom.cpu().numpy(), u_opt.cpu().numpy())
+        cand = torch.as_tensor(np.ascontiguousarray(cand), device=x.device)
         bsz, k, m = cand.shape
         s = (p.unsqueeze(-2) @ dyn.D(x)).squeeze(-2)
         cd, rd = dyn.disturbance_box(x)
@@ -541,6 +528,18 @@ class BatchFilterResult:
     margin: Tensor
     fallback: Tensor
     rate: Tensor
+
+
+def _takes_numpy_batches(dyn: ControlAffineDynamics) -> bool:
+    """Whether ``f0``, ``G`` and ``D`` return numpy arrays for a numpy batch of states (the
+    dynamics are written with ``xp``), so that many RK4 steps can run as one numpy pass."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            z = np.zeros((2, dyn.state_dim))
+            return all(isinstance(fn(z), np.ndarray) for fn in (dyn.f0, dyn.G, dyn.D))
+    except Exception:
+        return False
 
 
 def filter_from_config(

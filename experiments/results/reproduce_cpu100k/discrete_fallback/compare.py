@@ -3,6 +3,10 @@ previous sweep, ``../bang_bang_fallback/runs/``) against the discrete-time fallb
 current sweep, ``../runs/``), from their episodes.csv and summary.json.
 
     python experiments/results/reproduce_cpu100k/discrete_fallback/compare.py
+
+A second table describes the misses (episodes not in the target at the deadline): how many
+fall in the last half of each run, the largest distance beyond the box in the worst
+coordinate, and which coordinate is the worst, over each method's three seeds.
 """
 
 from __future__ import annotations
@@ -18,6 +22,26 @@ SWEEPS = {
 }
 METHODS = ("sac_racbf", "sac_racbf_noreset")
 SEEDS = (13, 23, 33)
+DIMS = ("x", "theta", "xdot", "thetadot")
+
+
+def misses(root: Path, method: str) -> str | None:
+    """One row of the misses table for ``method``'s runs under ``root``."""
+    late, worst, where, n = 0, 0.0, dict.fromkeys(DIMS, 0), 0
+    for seed in SEEDS:
+        path = root / f"{method}_seed{seed}" / "episodes.csv"
+        if not path.is_file():
+            return None
+        rows = list(csv.DictReader(path.open()))
+        for i, r in enumerate(rows):
+            if int(r["in_target_final"]):
+                continue
+            dist = {d: float(r[f"dist_{d}"]) for d in DIMS}
+            dim = max(dist, key=dist.get)
+            n, late = n + 1, late + (i >= len(rows) - len(rows) // 2)
+            worst, where[dim] = max(worst, dist[dim]), where[dim] + 1
+    coords = ", ".join(f"{d} {k}" for d, k in where.items() if k)
+    return f"| {n} | {late} | {worst:.3f} | {coords} |"
 
 
 def main() -> None:
@@ -42,6 +66,14 @@ def main() -> None:
                     f"| {sum(float(r['min_value']) < 0 for r in rows)} "
                     f"| {'-' if wall is None else f'{wall:.1f} min'} |"
                 )
+    print()
+    print("| method | fallback | misses | in the last half | largest miss | worst coordinate |")
+    print("|---|---|---|---|---|---|")
+    for method in METHODS:
+        for name, root in SWEEPS.items():
+            row = misses(root, method)
+            if row is not None:
+                print(f"| {method} | {name} {row}")
 
 
 if __name__ == "__main__":
