@@ -17,7 +17,7 @@ defaults:
 value:                   # the filter's value function (as in train_agent.yaml)
   source: grid           # grid: the grid solution of `problem` (cached) | neural: a trained network
   path: null             # neural: the network file
-  delta: null            # neural: filter on V - delta; null: the level stored in the file
+  delta: null            # neural: filter on V - delta; null: the level stored in the file (grid: filter.value_shift)
 
 filter:
   alpha: [5.0]           # alpha(V) = k V; a list runs each (the paper: 5)

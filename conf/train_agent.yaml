@@ -31,7 +31,7 @@ method:
 value:
   source: grid                  # grid: the grid solution of `problem` (cached) | neural: a trained network
   path: null                    # neural: the network file (deepra.neural.value.NeuralValue.load)
-  delta: null                   # neural: filter on V - delta; null: the level stored in the file
+  delta: null                   # filter on V - delta; null: 0 (grid), the level stored in the file (neural)
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5)
@@ -52,6 +52,7 @@ train:
   updates_per_step: 1
   buffer_size: null             # null: total_steps (nothing is ever overwritten)
   buffer_action: executed       # executed: the filtered action (default) | nominal: the policy's own
+  intervention_penalty: 0.0     # c: the buffer's reward is r - c |u - u_nom|^2 (the logs keep r)
   checkpoint_every: 10000       # env steps; also at the end and on SIGINT/SIGTERM
   log_every: 250                # SAC updates between loss logs (TensorBoard + losses.csv)
   device: cpu                   # cpu | cuda

@@ -63,7 +63,8 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
     """The value function an app config names in its ``value`` node, and where it came from.
 
     ``value.source``: ``grid``, the grid solution of ``cfg["problem"]`` (solved or loaded
-    from the cache, :func:`deepra.grid.io.solve_from_config`); ``neural``, the network at
+    from the cache, :func:`deepra.grid.io.solve_from_config`), evaluated as ``V - value.delta``
+    where ``delta`` is set (a buffer against the grid's own error); ``neural``, the network at
     ``value.path`` (checked against ``cfg["problem"]``), evaluated as ``V - value.delta``
     (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
     """
@@ -79,6 +80,14 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
             where += (
                 f", its last {end['span']:g} s from {end['artifact']} ({end['n_times']} slices)"
             )
+        delta = vcfg.get("delta")
+        if delta is not None and (not isinstance(delta, (int, float)) or isinstance(delta, bool)):
+            raise ValueError(f"value.delta must be a number or null, got {delta!r}")
+        if delta:
+            from deepra.value import ShiftedValue
+
+            value = ShiftedValue(value, float(delta))
+            where += f", filtered on V - {float(delta):g}"
         return value, where
     if source == "neural":
         if not vcfg.get("path"):

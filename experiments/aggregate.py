@@ -245,7 +245,9 @@ def _write_curves(data: dict[str, dict[str, dict]], path: Path) -> None:
 
 
 def _band(ax, c: dict, label: str) -> None:
-    (line,) = ax.plot(c["step"], c["mean"], label=f"{label} ({c['seeds']} seeds)")
+    (line,) = ax.plot(
+        c["step"], c["mean"], label=f"{label} ({c['seeds']} seed{'s' * (c['seeds'] != 1)})"
+    )
     lo, hi = c["mean"] - c["std"], c["mean"] + c["std"]
     ax.fill_between(c["step"], lo, hi, alpha=0.25, color=line.get_color(), linewidth=0)
 

@@ -61,6 +61,8 @@ def run(
     summary["problem"] = plain["problem"].get("name")
     summary["filter"] = plain["filter"]
     summary["dense_end"] = plain.get("dense_end")
+    summary["value"] = plain.get("value")
+    summary["evaluate"] = {k: ecfg[k] for k in ("episodes", "seed", "deterministic")}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"[evaluate_agent] {summary['method']} on {summary['problem']}, {summary['episodes']} "

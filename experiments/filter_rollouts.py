@@ -213,6 +213,12 @@ def run(
     grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
     plain.setdefault("value", {"source": "grid"})
     check_keys(plain["value"], {"source", "path", "delta"}, "value")
+    if plain["value"].get("source") == "grid" and plain["value"].get("delta"):
+        # the starts are drawn from the unshifted grid value; its shifts are a swept list
+        raise ValueError(
+            "value.delta is for neural values here; shift a grid value with "
+            "filter.value_shift (a list, e.g. [0, 0.05])"
+        )
     value, path = load_value(plain, base_dir)
     duration = float(rcfg["duration"] or value.horizon)
     name = pcfg.get("name", "problem")

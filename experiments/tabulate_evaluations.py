@@ -3,8 +3,10 @@
     python experiments/tabulate_evaluations.py outputs/eval_base/* > fixed_actors.md
 
 One row per run: the actor's run, the filter's value (problem, dense end), lookahead, the
-fallback (bang-bang, or the discrete-time choice of N actions), margin, episodes, % unsafe, % ending in the target, reward over the first 10 s and
-fallbacks per episode; sorted by actor, then problem, dense end and lookahead.
+fallback (bang-bang, or the discrete-time choice of N actions), margin, the value's shift
+(``value.delta``; "-" in summaries written before it was recorded), episodes, % unsafe,
+% ending in the target, reward over the first 10 s and fallbacks per episode; sorted by
+actor, then problem, dense end, lookahead, fallback and shift.
 """
 
 from __future__ import annotations
@@ -15,9 +17,18 @@ import sys
 from pathlib import Path
 
 HEADER = (
-    "| actor | filter's value: problem | dense end | lookahead | fallback | margin | episodes "
+    "| actor | filter's value: problem | dense end | lookahead | fallback | margin | shift "
+    "| episodes "
     "| % unsafe | % ending in target | reward first 10 s | fallbacks / episode |"
 )
+
+
+def _shift(value: dict | None) -> str:
+    if value is None:
+        return "-"
+    if value.get("delta") is None:
+        return "file" if value.get("source") == "neural" else "0"
+    return f"{float(value['delta']):g}"
 
 
 def row(summary: dict, label: str | None = None) -> tuple:
@@ -29,6 +40,7 @@ def row(summary: dict, label: str | None = None) -> tuple:
         str(f.get("lookahead_dt") or "off"),
         f"best of {f['fallback_candidates']}" if f.get("fallback_candidates") else "bang-bang",
         f"{f['margin']:g}",
+        _shift(summary.get("value")),
         str(summary["episodes"]),
         f"{summary['pct_unsafe']:.1f}",
         f"{summary['pct_in_target']:.1f}",
@@ -46,9 +58,9 @@ def table(run_dirs: list[str], by_dir: bool = False) -> str:
         if not path.is_file():
             raise FileNotFoundError(f"no summary.json in {d} (an evaluate_agent run dir?)")
         rows.append(row(json.loads(path.read_text()), Path(d).name if by_dir else None))
-    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[4]))
+    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[4], r[6]))
     header = HEADER.replace("| actor |", "| evaluation |", 1) if by_dir else HEADER
-    lines = [header, "|" + "---|" * 11] + ["| " + " | ".join(r) + " |" for r in rows]
+    lines = [header, "|" + "---|" * 12] + ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 

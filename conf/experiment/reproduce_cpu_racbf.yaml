@@ -14,6 +14,12 @@
 #   closes in on the target fastest there.
 # With the final actors of the authors'-grid runs, these two changes took the episodes that
 # end in the target from 0 to 93-100 % (README, "Back to base on time").
+# - value.delta = 0.05: the filter keeps V >= 0.05, not V >= 0, a buffer against the grid's
+#   error. The misses left with the fallback were dips of V to -0.001..-0.05 ending at most
+#   0.035 outside the target; on six fixed actors (60 held-out starts each) the buffer took
+#   the worst from 82 to 100 % in target at the same reward. V <= 0.1 (the target's xdot
+#   half-width), so 0.07 and more leave the agent no room and freeze it
+#   (experiments/results/reproduce_cpu100k/value_buffer/).
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu_racbf
 train:
@@ -25,6 +31,8 @@ filter:
 dense_end:
   span: 0.5
   n_times: 101
+value:
+  delta: 0.05
 
 hydra:
   sweep:

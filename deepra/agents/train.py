@@ -9,7 +9,9 @@
   env's state and time-to-go before the env sees it.
 - **Learning.** The replay buffer stores the executed (filtered) action by default
   (``train.buffer_action: executed``; ``nominal`` stores the policy's own), and keeps
-  termination apart from truncation: the env's 15 s ends are truncations and bootstrap.
+  termination apart from truncation. ``train.intervention_penalty`` (c, default 0) stores
+  ``reward - c * |u - u_nom|^2`` instead of the env's reward, so that an actor pushing into
+  the constraint pays for it; the logged returns are the env's: the env's 15 s ends are truncations and bootstrap.
   One SAC update per env step (``train.updates_per_step``) once the seed steps are done.
 - **Logging** (all in ``output_dir``): ``episodes.csv`` (one row per episode: return, reward
   over the first 10 s, unsafe, final state in the target, the final distance to the target
@@ -63,6 +65,7 @@ TRAIN = {
     "updates_per_step",
     "buffer_size",
     "buffer_action",
+    "intervention_penalty",
     "checkpoint_every",
     "log_every",
     "device",
@@ -208,6 +211,10 @@ class Trainer:
             raise ValueError(
                 f"train.buffer_action must be one of {BUFFER_ACTIONS}, got {tcfg['buffer_action']!r}"
             )
+        penalty = tcfg.get("intervention_penalty", 0.0)
+        if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or penalty < 0:
+            raise ValueError(f"train.intervention_penalty must be a number >= 0, got {penalty!r}")
+        self.penalty = float(penalty)
         for key in ("total_steps", "checkpoint_every", "log_every", "updates_per_step"):
             if int(tcfg[key]) < (0 if key == "updates_per_step" else 1):
                 raise ValueError(f"train.{key} must be positive, got {tcfg[key]}")
@@ -427,7 +434,10 @@ class Trainer:
         u_nom, u = self._act()
         next_obs, reward, terminated, truncated, info = self.env.step(u)
         stored = u if self.store_executed else u_nom
-        self.buffer.add(self.obs, stored, reward, next_obs, terminated, truncated)
+        learned = (
+            reward - self.penalty * float(np.sum((u - u_nom) ** 2)) if self.penalty else reward
+        )
+        self.buffer.add(self.obs, stored, learned, next_obs, terminated, truncated)
         ep = self.ep
         ep.steps += 1
         ep.ret += reward

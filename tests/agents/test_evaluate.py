@@ -50,11 +50,17 @@ def test_app_writes_episodes_and_summary(grid_cache, actor_file, tmp_path):
         dist = [float(r[f"dist_{n}"]) for n in ("x", "theta", "xdot", "thetadot")]
         assert int(r["in_target_final"]) == int(max(dist) == 0)
         assert int(r["unsafe"]) == int(int(r["unsafe_steps"]) > 0)
-    assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 3
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["episodes"] == 3 and saved["evaluate"]["episodes"] == 3
+    assert saved["value"]["source"] == "grid" and saved["value"]["delta"] is None
     table = load_experiment("tabulate_evaluations").table([str(tmp_path)])
     assert f"| {summary['pct_in_target']:.1f} |" in table.splitlines()[2]
+    assert "| 0 | 3 |" in table.splitlines()[2]  # no shift on the grid value, 3 episodes
     by_dir = load_experiment("tabulate_evaluations").table([str(tmp_path)], by_dir=True)
     assert by_dir.splitlines()[2].startswith(f"| {tmp_path.name} |")
+    shifted = APP.run(eval_config(grid_cache, actor_file, "value.delta=0.05"), tmp_path / "s")
+    assert shifted["value"]["delta"] == 0.05
+    assert "| 0.05 | 3 |" in load_experiment("tabulate_evaluations").table([str(tmp_path / "s")])
     assert summary["pct_in_target"] == pytest.approx(
         100 * np.mean([int(r["in_target_final"]) for r in rows])
     )

@@ -95,6 +95,39 @@ def test_buffer_stores_the_executed_action_by_default(grid_cache, tmp_path, stor
     )
 
 
+def test_intervention_penalty_is_charged_in_the_buffer_not_the_logs(grid_cache, tmp_path):
+    c = 0.3
+    cfg = tiny_config(
+        grid_cache,
+        "train.total_steps=150",
+        "train.buffer_action=nominal",
+        f"train.intervention_penalty={c}",
+    )
+    trainer = Trainer(cfg, tmp_path / "run")
+    trainer.filter = rec = _Recorder(random_filter(trainer))
+    env_rewards, env_step = [], trainer.env.step
+
+    def step(u):
+        out = env_step(u)
+        env_rewards.append(out[1])
+        return out
+
+    trainer.env.step = step
+    trainer.run()
+    nominal = np.array([c_[0] for c_ in rec.calls])
+    executed = np.array([c_[1] for c_ in rec.calls])
+    r = np.array(env_rewards)
+    want = r - c * ((executed - nominal) ** 2).sum(axis=1)
+    assert (want < r - 1e-3).sum() > 10  # the filter changed actions, and that was charged
+    np.testing.assert_allclose(trainer.buffer.reward[:150], want, rtol=1e-5, atol=1e-6)
+    rows = _rows(tmp_path / "run" / "episodes.csv")
+    logged = sum(float(row["return"]) for row in rows)
+    steps = sum(int(row["episode_steps"]) for row in rows)
+    assert steps > 0 and logged == pytest.approx(r[:steps].sum(), rel=1e-9)
+    with pytest.raises(ValueError, match="intervention_penalty must be a number >= 0"):
+        Trainer({**cfg, "train": {**cfg["train"], "intervention_penalty": -1}}, tmp_path / "x")
+
+
 def test_resume_after_an_interruption_gives_the_uninterrupted_run(grid_cache, tmp_path):
     cfg = tiny_config(grid_cache, "train.checkpoint_every=1000")  # only the end / signal ones
     full = Trainer(cfg, tmp_path / "full")
@@ -223,3 +256,28 @@ def test_neural_value_hook_filters_with_a_saved_network(grid_cache, tmp_path):
     other["value"] = cfg["value"]
     with pytest.raises(ValueError, match="mode"):
         Trainer(other, tmp_path / "run2")
+
+
+def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
+    """``value.delta`` on a grid value: the filter sees ``V - delta`` (a buffer against the
+    grid's error); null or 0 leaves the grid value as it is; a non-number is named."""
+    from deepra.grid.value import GridValue
+    from deepra.value import ShiftedValue
+
+    cfg = tiny_config(grid_cache, method="sac_racbf")
+    plain = Trainer(cfg, tmp_path / "plain").filter.value_fn
+    assert isinstance(plain, GridValue)
+    assert isinstance(
+        Trainer({**cfg, "value": {**cfg["value"], "delta": 0}}, tmp_path / "z").filter.value_fn,
+        GridValue,
+    )
+    shifted_trainer = Trainer({**cfg, "value": {**cfg["value"], "delta": 0.05}}, tmp_path / "s")
+    shifted = shifted_trainer.filter.value_fn
+    assert isinstance(shifted, ShiftedValue) and shifted.base.horizon == plain.horizon
+    assert "V - 0.05" in shifted_trainer.filter_info
+    x = np.array([-0.9, np.pi, 0.02, 0.0])
+    (v0, vt0, g0), (v1, vt1, g1) = plain.evaluate_one(x, -1.0), shifted.evaluate_one(x, -1.0)
+    assert v1 == pytest.approx(v0 - 0.05) and vt1 == vt0
+    np.testing.assert_array_equal(g1, g0)
+    with pytest.raises(ValueError, match="value.delta must be a number"):
+        Trainer({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")

@@ -21,7 +21,11 @@ from deepra.value import ValueEvaluation, ValueFunction
 OSQP_OPTS = dict(eps_abs=1e-7, eps_rel=1e-7, polishing=True, max_iter=20_000)
 # Tight gaps: at a degenerate optimum (u_nom exactly on a bound) an interior point stays
 # ~sqrt(gap) inside the box.
-CLARABEL_OPTS = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-12, max_iter=500)
+# equilibrate_enable=False: Clarabel 0.11 cycles to max_iter on some easy instances with its
+# equilibration on (one is a regression case below); the reference needs none of it here.
+CLARABEL_OPTS = dict(
+    tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-12, max_iter=500, equilibrate_enable=False
+)
 FAST = settings(max_examples=60, deadline=None)
 
 finite = st.floats(-3, 3, allow_nan=False)
@@ -117,6 +121,16 @@ def test_closed_form_and_cvxpy_agree(inst):
     assert clarabel.ok, clarabel.status
     np.testing.assert_allclose(clarabel.u, exact.u, atol=1e-6, rtol=0)
     check_feasible(clarabel.u, a, b, lo, hi, tol=1e-6)
+
+
+def test_clarabel_reference_solves_the_instance_it_once_cycled_on():
+    # hypothesis found it: with equilibration on, Clarabel 0.11.1 hit max_iter here
+    u_nom, a, b = np.array([0.5625, 0.5]), np.array([-2.0, 0.0]), -1.28125
+    lo, hi = np.array([0.40625, -2.0]), np.array([0.78125, -1.875])
+    sol = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, b)
+    assert sol.ok, sol.status
+    np.testing.assert_allclose(sol.u, [0.5625, -1.875], atol=1e-6, rtol=0)
+    np.testing.assert_allclose(solve_box_halfspace(u_nom, a, b, lo, hi).u, sol.u, atol=1e-6)
 
 
 @FAST

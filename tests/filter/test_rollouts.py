@@ -76,3 +76,7 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
     with pytest.raises(ValueError, match="no network file"):
         load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)
+    # a grid value is shifted by the swept filter.value_shift, not by value.delta
+    cfg["value"] = {"source": "grid", "path": None, "delta": 0.05}
+    with pytest.raises(ValueError, match="filter.value_shift"):
+        load_experiment("filter_rollouts").run(cfg, tmp_path / "out3", ROOT)

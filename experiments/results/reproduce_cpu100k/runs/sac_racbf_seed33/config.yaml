@@ -137,7 +137,7 @@ method:
 value:
   source: grid
   path: null
-  delta: null
+  delta: 0.05
 filter:
   alpha: 5.0
   margin: 0.2

@@ -1,12 +1,16 @@
-"""The training table of this README: each reach-avoid run with the bang-bang fallback (the
-previous sweep, ``../bang_bang_fallback/runs/``) against the discrete-time fallback (the
-current sweep, ``../runs/``), from their episodes.csv and summary.json.
+"""The reach-avoid runs of three sweeps side by side, from their episodes.csv and
+summary.json: the bang-bang fallback (``bang_bang_fallback/runs/``), the discrete-time
+fallback (``discrete_fallback/runs/``), and the discrete-time fallback with the filter on
+``V - 0.05`` (the current sweep, ``runs/``).
 
-    python experiments/results/reproduce_cpu100k/discrete_fallback/compare.py
+    python experiments/results/reproduce_cpu100k/compare.py
+
+"episodes with min V < level" counts the episodes in which the filter's value, ``V - delta``,
+went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the third.
 
 A second table describes the misses (episodes not in the target at the deadline): how many
 fall in the last half of each run, the largest distance beyond the box in the worst
-coordinate, and which coordinate is the worst, over each method's three seeds.
+coordinate, and which coordinate is the worst, over each method's runs in that sweep.
 """
 
 from __future__ import annotations
@@ -17,22 +21,24 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SWEEPS = {
-    "bang-bang": HERE.parent / "bang_bang_fallback" / "runs",
-    "best of 21": HERE.parent / "runs",
+    "bang-bang": HERE / "bang_bang_fallback" / "runs",
+    "best of 21": HERE / "discrete_fallback" / "runs",
+    "best of 21, V - 0.05": HERE / "runs",
 }
 METHODS = ("sac_racbf", "sac_racbf_noreset")
-SEEDS = (13, 23, 33)
+SEEDS = (13, 23, 33, 43, 53)
 DIMS = ("x", "theta", "xdot", "thetadot")
 
 
 def misses(root: Path, method: str) -> str | None:
-    """One row of the misses table for ``method``'s runs under ``root``."""
-    late, worst, where, n = 0, 0.0, dict.fromkeys(DIMS, 0), 0
+    """One row of the misses table for ``method``'s runs under ``root`` (None: no runs)."""
+    late, worst, where, n, runs, episodes = 0, 0.0, dict.fromkeys(DIMS, 0), 0, 0, 0
     for seed in SEEDS:
         path = root / f"{method}_seed{seed}" / "episodes.csv"
         if not path.is_file():
-            return None
+            continue
         rows = list(csv.DictReader(path.open()))
+        runs, episodes = runs + 1, episodes + len(rows)
         for i, r in enumerate(rows):
             if int(r["in_target_final"]):
                 continue
@@ -40,13 +46,15 @@ def misses(root: Path, method: str) -> str | None:
             dim = max(dist, key=dist.get)
             n, late = n + 1, late + (i >= len(rows) - len(rows) // 2)
             worst, where[dim] = max(worst, dist[dim]), where[dim] + 1
-    coords = ", ".join(f"{d} {k}" for d, k in where.items() if k)
-    return f"| {n} | {late} | {worst:.3f} | {coords} |"
+    if not runs:
+        return None
+    coords = ", ".join(f"{d} {k}" for d, k in where.items() if k) or "-"
+    return f"| {runs} | {n} / {episodes} ({100 * n / episodes:.1f} %) | {late} | {worst:.3f} | {coords} |"
 
 
 def main() -> None:
-    print("| method | seed | fallback | end in target | unsafe | 10 s reward, last 10 "
-          "| fallbacks / episode | episodes with min V < 0 | wall |")  # fmt: skip
+    print("| method | seed | filter | end in target | unsafe | 10 s reward, last 10 "
+          "| fallbacks / episode | episodes with min V < level | wall |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|")
     for method in METHODS:
         for seed in SEEDS:
@@ -67,8 +75,9 @@ def main() -> None:
                     f"| {'-' if wall is None else f'{wall:.1f} min'} |"
                 )
     print()
-    print("| method | fallback | misses | in the last half | largest miss | worst coordinate |")
-    print("|---|---|---|---|---|---|")
+    print("| method | filter | runs | misses | in the last half | largest miss "
+          "| worst coordinate |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
     for method in METHODS:
         for name, root in SWEEPS.items():
             row = misses(root, method)
