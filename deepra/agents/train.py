@@ -9,9 +9,10 @@
   env's state and time-to-go before the env sees it.
 - **Learning.** The replay buffer stores the executed (filtered) action by default
   (``train.buffer_action: executed``; ``nominal`` stores the policy's own), and keeps
-  termination apart from truncation. ``train.intervention_penalty`` (c, default 0) stores
-  ``reward - c * |u - u_nom|^2`` instead of the env's reward, so that an actor pushing into
-  the constraint pays for it; the logged returns are the env's: the env's 15 s ends are truncations and bootstrap.
+  termination apart from truncation: the env's 15 s ends are truncations and bootstrap.
+  ``train.intervention_penalty`` (c, default 0) stores ``reward - c * |u - u_nom|^2``
+  instead of the env's reward, so that an actor pushing into the constraint pays for it;
+  the logged returns are the env's.
   One SAC update per env step (``train.updates_per_step``) once the seed steps are done.
 - **Logging** (all in ``output_dir``): ``episodes.csv`` (one row per episode: return, reward
   over the first 10 s, unsafe, final state in the target, the final distance to the target
@@ -80,6 +81,9 @@ RESUMABLE = {
     "train.log_every",
     "train.threads",
 }
+# keys added after checkpoints were written, with the value that reproduces the older runs:
+# a checkpoint without one resumes when the run leaves it at that value
+ADDED_KEYS = {"train.intervention_penalty": 0.0}
 BUFFER_ACTIONS = ("executed", "nominal")
 LOSS_COLUMNS = [
     "step",
@@ -172,6 +176,16 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
             )  # a key only on one side
         return out
     return [] if a == b else [prefix]
+
+
+def _added_at_default(old: Mapping, new: Mapping, key: str) -> bool:
+    """Whether ``key`` is in :data:`ADDED_KEYS`, absent from ``old`` and at its default in ``new``."""
+    if key not in ADDED_KEYS:
+        return False
+    *parents, leaf = key.split(".")
+    for part in parents:
+        old, new = old.get(part, {}), new.get(part, {})
+    return leaf not in old and new.get(leaf) == ADDED_KEYS[key]
 
 
 def _truncate_csv(path: Path, keep: Callable[[dict], bool]) -> None:
@@ -310,7 +324,12 @@ class Trainer:
         state = read_payload(
             path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "SAC checkpoint", ValueError
         )
-        diff = [d for d in _differences(state["config"], self.cfg) if d not in RESUMABLE]
+        old = state["config"]
+        diff = [
+            d
+            for d in _differences(old, self.cfg)
+            if d not in RESUMABLE and not _added_at_default(old, self.cfg, d)
+        ]
         if diff:
             raise ValueError(
                 f"cannot resume from {path}: the config differs in {', '.join(diff)}; "

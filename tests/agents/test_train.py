@@ -168,6 +168,13 @@ def test_resume_refuses_a_changed_config_and_fresh_refuses_an_old_checkpoint(gri
         train(cfg, tmp_path)
     with pytest.raises(ValueError, match="differs in agent.batch_size"):
         train({**cfg, "resume": True, "agent": {**cfg["agent"], "batch_size": 8}}, tmp_path)
+    # a checkpoint written before train.intervention_penalty existed resumes at its default
+    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    del ckpt["config"]["train"]["intervention_penalty"]
+    torch.save(ckpt, tmp_path / "checkpoint.pt")
+    penalised = {**cfg, "resume": True, "train": {**cfg["train"], "intervention_penalty": 0.1}}
+    with pytest.raises(ValueError, match="differs in train.intervention_penalty"):
+        train(penalised, tmp_path)
     # a longer run may continue
     longer = {**cfg, "resume": True, "train": {**cfg["train"], "total_steps": 150}}
     assert train(longer, tmp_path)["steps"] == 150
