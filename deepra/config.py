@@ -69,7 +69,9 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
     (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
     """
     vcfg, pcfg = cfg["value"], cfg["problem"]
-    source = vcfg.get("source")
+    source, delta = vcfg.get("source"), vcfg.get("delta")
+    if delta is not None and (not isinstance(delta, (int, float)) or isinstance(delta, bool)):
+        raise ValueError(f"value.delta must be a number or null, got {delta!r}")
     if source == "grid":
         from deepra.grid.io import solve_from_config
 
@@ -80,9 +82,6 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
             where += (
                 f", its last {end['span']:g} s from {end['artifact']} ({end['n_times']} slices)"
             )
-        delta = vcfg.get("delta")
-        if delta is not None and (not isinstance(delta, (int, float)) or isinstance(delta, bool)):
-            raise ValueError(f"value.delta must be a number or null, got {delta!r}")
         if delta:
             from deepra.value import ShiftedValue
 
@@ -95,7 +94,7 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
         from deepra.neural.value import NeuralValue
 
         path = resolve_path(vcfg["path"], base_dir)
-        value = NeuralValue.load(path, problem=pcfg, delta=vcfg.get("delta"))
+        value = NeuralValue.load(path, problem=pcfg, delta=delta)
         return value, f"neural {path} (delta {value.delta:g})"
     raise ValueError(f"value.source must be one of {VALUE_SOURCES}, got {source!r}")
 

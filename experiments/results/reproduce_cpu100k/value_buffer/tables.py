@@ -1,0 +1,98 @@
+"""The README's tables that ``experiments/tabulate_evaluations.py`` and ``../compare.py`` do
+not print, from the committed CSVs and summaries:
+
+    python experiments/results/reproduce_cpu100k/value_buffer/tables.py
+
+1. the final actors with and without the filter (interventions included);
+2. SAC-RACBF's and SAC's 10-episode mean rewards from episode 37 on (the plateau);
+3. the probes, against the sweep's runs of the same seeds;
+4. the 200k-step probe.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RUNS = HERE.parent / "runs"
+SEEDS = (13, 23, 33, 43, 53)
+
+
+def episodes(run: Path) -> list[dict]:
+    with (run / "episodes.csv").open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def mean(rows: list[dict], key: str) -> float:
+    return sum(float(r[key]) for r in rows) / len(rows)
+
+
+def count(rows: list[dict], key: str) -> int:
+    return sum(int(r[key]) for r in rows)
+
+
+def final_actors() -> None:
+    print("| seed | filtered: % in target | filtered: 10 s reward | interventions / episode "
+          "| fallbacks / episode | unfiltered: % unsafe | unfiltered: 10 s reward |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for seed in SEEDS:
+        f, u = (
+            json.loads((HERE / "final_actors" / f"sac_racbf_seed{seed}__{k}" / "summary.json").read_text())
+            for k in ("filtered", "unfiltered")
+        )  # fmt: skip
+        print(
+            f"| {seed} | {f['pct_in_target']:.1f} | {f['reward_first_10s']:.1f} "
+            f"| {f['interventions_per_episode']:,.0f} | {f['fallbacks_per_episode']:.0f} "
+            f"| {u['pct_unsafe']:.1f} | {u['reward_first_10s']:.1f} |"
+        )
+
+
+def plateau() -> None:
+    print("| run | 10-episode mean 10 s reward, episodes 37-46, 47-56, 57-66 |")
+    print("|---|---|")
+    for method in ("sac_racbf", "sac"):
+        for seed in SEEDS:
+            rows = episodes(RUNS / f"{method}_seed{seed}")
+            blocks = [mean(rows[i : i + 10], "reward_first_10s") for i in (36, 46, 56)]
+            print(f"| {method}_seed{seed} | {', '.join(f'{b:.0f}' for b in blocks)} |")
+
+
+def probes() -> None:
+    print("| run | end in target | unsafe | 10 s reward, last 10 | intervention rate, last 10 "
+          "| fallbacks / episode, last 10 | wall |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    runs = [RUNS / f"sac_racbf_seed{s}" for s in (13, 23)]
+    runs += sorted(p for p in (HERE / "probes").iterdir() if not p.name.endswith("_200k"))
+    for run in runs:
+        rows, last = episodes(run), episodes(run)[-10:]
+        wall = json.loads((run / "summary.json").read_text())["wall_s"] / 60
+        print(
+            f"| {run.relative_to(HERE.parent)} | {count(rows, 'in_target_final')} / {len(rows)} "
+            f"| {count(rows, 'unsafe')} | {mean(last, 'reward_first_10s'):.0f} "
+            f"| {mean(last, 'intervention_rate'):.2f} | {mean(last, 'fallbacks'):.0f} "
+            f"| {wall:.1f} min |"
+        )
+
+
+def longer() -> None:
+    print("| run | 10 s reward, last 10 at 100k | at 200k | episodes 67-133: in target / unsafe "
+          "| intervention rate, last 10 | wall |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for run in sorted((HERE / "probes").glob("*_200k")):
+        rows = episodes(run)
+        late = rows[66:]
+        wall = json.loads((run / "summary.json").read_text())["wall_s"] / 60
+        print(
+            f"| {run.name} | {mean(rows[56:66], 'reward_first_10s'):.0f} "
+            f"| {mean(rows[-10:], 'reward_first_10s'):.0f} "
+            f"| {count(late, 'in_target_final')} / {count(late, 'unsafe')} of {len(late)} "
+            f"| {mean(rows[-10:], 'intervention_rate'):.2f} | {wall:.1f} min |"
+        )
+
+
+if __name__ == "__main__":
+    for table in (final_actors, plateau, probes, longer):
+        table()
+        print()
