@@ -36,13 +36,13 @@ from tqdm import tqdm
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, problem_config, run_app
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import SafetyFilterWrapper, filter_from_config
+from deepra.filter import FILTER_KEYS, SafetyFilterWrapper, filter_from_config
 from deepra.filter.rollouts import POLICIES, make_policy
 from deepra.grid.io import solve_from_config
 from deepra.problem import ReachAvoidProblem, problem_from_config
 
 TOP = SOLVE_GRID_KEYS | {"env", "filter", "demo"}
-FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
+FILTER = FILTER_KEYS
 DEMO = {"episodes", "policy", "seed", "threads", "plot_value", "gif"}
 GIF = {"enabled", "every", "width", "height"}
 FIGURE = {"dims", "fixed", "slice_times", "resolution", "bounds"}

@@ -26,22 +26,14 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, original_cwd, run_app
-from deepra.filter import SafetyFilter
+from deepra.filter import FILTER_KEYS, SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
 from deepra.problem import problem_from_config
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-FILTER = {
-    "alpha",
-    "margin",
-    "margin_band",
-    "lookahead_dt",
-    "fallback_candidates",
-    "value_shift",
-    "solver",
-}
+FILTER = FILTER_KEYS | {"value_shift"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
@@ -240,6 +232,7 @@ def run(
                 margin_band=fcfg.get("margin_band"),
                 lookahead_dt=fcfg.get("lookahead_dt"),
                 fallback_candidates=fcfg.get("fallback_candidates"),
+                fallback_within=fcfg.get("fallback_within"),
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):

@@ -8,11 +8,13 @@
   included (as the authors did), goes through :class:`~deepra.filter.SafetyFilter` at the
   env's state and time-to-go before the env sees it.
 - **Learning.** The replay buffer stores the executed (filtered) action by default
-  (``train.buffer_action: executed``; ``nominal`` stores the policy's own), and keeps
+  (``train.buffer_action: executed``; ``nominal`` stores the policy's own; ``both`` stores
+  the executed transition and, when the filter changed the action, the nominal one beside
+  it, as a shield that tells the agent what its own action led to), and keeps
   termination apart from truncation: the env's 15 s ends are truncations and bootstrap.
   ``train.intervention_penalty`` (c, default 0) stores ``reward - c * |u - u_nom|^2``
-  instead of the env's reward, so that an actor pushing into the constraint pays for it;
-  the logged returns are the env's.
+  instead of the env's reward (with ``both``: on the nominal transition only), so that an
+  actor pushing into the constraint pays for it; the logged returns are the env's.
   One SAC update per env step (``train.updates_per_step``) once the seed steps are done.
 - **Logging** (all in ``output_dir``): ``episodes.csv`` (one row per episode: return, reward
   over the first 10 s, unsafe, final state in the target, the final distance to the target
@@ -48,7 +50,7 @@ from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save, read_payload, stop_on_signals
 from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import SafetyFilter, filter_from_config
+from deepra.filter import FILTER_KEYS, SafetyFilter, filter_from_config
 from deepra.problem import problem_from_config
 from deepra.sets import Box
 
@@ -57,8 +59,8 @@ CHECKPOINT_VERSION = 1
 
 TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
 METHOD = {"name", "filter"}
-VALUE = {"source", "path", "delta"}
-FILTER = {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
+VALUE = {"source", "path", "delta", "delta_within", "delta_ramp"}
+FILTER = FILTER_KEYS
 TRAIN = {
     "seed",
     "total_steps",
@@ -83,8 +85,13 @@ RESUMABLE = {
 }
 # keys added after checkpoints were written, with the value that reproduces the older runs:
 # a checkpoint without one resumes when the run leaves it at that value
-ADDED_KEYS = {"train.intervention_penalty": 0.0}
-BUFFER_ACTIONS = ("executed", "nominal")
+ADDED_KEYS = {
+    "train.intervention_penalty": 0.0,
+    "filter.fallback_within": None,
+    "value.delta_within": None,
+    "value.delta_ramp": 1.0,
+}
+BUFFER_ACTIONS = ("executed", "nominal", "both")
 LOSS_COLUMNS = [
     "step",
     "update",
@@ -245,7 +252,7 @@ class Trainer:
         self.updates_per_step = int(tcfg["updates_per_step"])
         self.checkpoint_every = int(tcfg["checkpoint_every"])
         self.log_every = int(tcfg["log_every"])
-        self.store_executed = tcfg["buffer_action"] == "executed"
+        self.buffer_action = str(tcfg["buffer_action"])
         self.progress = bool(cfg["progress"])
         self.device = torch.device(tcfg["device"])
         self.checkpoint_path = self.output_dir / "checkpoint.pt"
@@ -281,7 +288,10 @@ class Trainer:
         self.act_hi = space.high.astype(np.float64)
         obs_dim, act_dim = self.env.observation_space.shape[0], space.shape[0]
         self.agent = SAC(obs_dim, act_dim, self.agent_cfg, self.act_lo, self.act_hi, self.device)
-        capacity = tcfg["buffer_size"] or self.total_steps
+        # ``both`` stores up to two transitions a step; the default keeps every one of them
+        capacity = tcfg["buffer_size"] or self.total_steps * (
+            2 if self.buffer_action == "both" else 1
+        )
         self.buffer = ReplayBuffer(obs_dim, act_dim, int(capacity), self.seed + 1, self.device)
         self.rng = np.random.default_rng(self.seed + 2)  # the seed steps' random actions
 
@@ -452,11 +462,16 @@ class Trainer:
         """One env step, its transition stored, and the step's SAC updates."""
         u_nom, u = self._act()
         next_obs, reward, terminated, truncated, info = self.env.step(u)
-        stored = u if self.store_executed else u_nom
-        learned = (
+        charged = (
             reward - self.penalty * float(np.sum((u - u_nom) ** 2)) if self.penalty else reward
         )
-        self.buffer.add(self.obs, stored, learned, next_obs, terminated, truncated)
+        if self.buffer_action == "both":
+            self.buffer.add(self.obs, u, reward, next_obs, terminated, truncated)
+            if np.any(u != u_nom):
+                self.buffer.add(self.obs, u_nom, charged, next_obs, terminated, truncated)
+        else:
+            stored = u if self.buffer_action == "executed" else u_nom
+            self.buffer.add(self.obs, stored, charged, next_obs, terminated, truncated)
         ep = self.ep
         ep.steps += 1
         ep.ret += reward

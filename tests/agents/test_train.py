@@ -128,6 +128,39 @@ def test_intervention_penalty_is_charged_in_the_buffer_not_the_logs(grid_cache, 
         Trainer({**cfg, "train": {**cfg["train"], "intervention_penalty": -1}}, tmp_path / "x")
 
 
+def test_buffer_both_stores_the_executed_and_the_changed_nominal_transition(grid_cache, tmp_path):
+    c = 0.3
+    cfg = tiny_config(
+        grid_cache,
+        "train.total_steps=150",
+        "train.buffer_action=both",
+        f"train.intervention_penalty={c}",
+    )
+    trainer = Trainer(cfg, tmp_path / "run")
+    assert trainer.buffer.capacity == 300  # two transitions a step at most, none overwritten
+    trainer.filter = rec = _Recorder(random_filter(trainer))
+    env_rewards, env_step = [], trainer.env.step
+
+    def step(u):
+        out = env_step(u)
+        env_rewards.append(out[1])
+        return out
+
+    trainer.env.step = step
+    trainer.run()
+    want_a, want_r = [], []
+    for (u_nom, u, _), r in zip(rec.calls, env_rewards, strict=True):
+        want_a.append(u)
+        want_r.append(r)
+        if np.any(u != u_nom):
+            want_a.append(u_nom)
+            want_r.append(r - c * float(((u - u_nom) ** 2).sum()))
+    n = len(want_a)
+    assert 150 + 10 < n == len(trainer.buffer)  # the filter changed more than ten actions
+    np.testing.assert_allclose(trainer.buffer.action[:n], np.array(want_a), atol=1e-6)
+    np.testing.assert_allclose(trainer.buffer.reward[:n], want_r, rtol=1e-5, atol=1e-6)
+
+
 def test_resume_after_an_interruption_gives_the_uninterrupted_run(grid_cache, tmp_path):
     cfg = tiny_config(grid_cache, "train.checkpoint_every=1000")  # only the end / signal ones
     full = Trainer(cfg, tmp_path / "full")
@@ -288,3 +321,21 @@ def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
     np.testing.assert_array_equal(g1, g0)
     with pytest.raises(ValueError, match="value.delta must be a number"):
         Trainer({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")
+    # value.delta_within: the shift only near the deadline (horizon 1 s here)
+    late = {**cfg["value"], "delta": 0.05, "delta_within": 0.2, "delta_ramp": 0.5}
+    late_trainer = Trainer({**cfg, "value": late}, tmp_path / "late")
+    ramped = late_trainer.filter.value_fn
+    assert isinstance(ramped, ShiftedValue) and (ramped.within, ramped.ramp) == (0.2, 0.5)
+    assert "within 0.2 s of the deadline" in late_trainer.filter_info
+    assert ramped.evaluate_one(x, -0.9)[0] == pytest.approx(plain.evaluate_one(x, -0.9)[0])
+    assert ramped.evaluate_one(x, -0.1)[0] == pytest.approx(plain.evaluate_one(x, -0.1)[0] - 0.05)
+    for bad, match in (
+        ({"delta_within": "soon"}, "value.delta_within must be a number"),
+        ({"delta_within": 0.8}, "exceeds the value's horizon"),
+        ({"delta_within": 0.2, "delta_ramp": 0}, "delta_ramp > 0"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            Trainer({**cfg, "value": {**late, **bad}}, tmp_path / "bad")
+    neural = {**cfg["value"], "source": "neural", "path": "x.pt", "delta_within": 1.0}
+    with pytest.raises(ValueError, match="delta_within is for grid values"):
+        Trainer({**cfg, "value": neural}, tmp_path / "n")

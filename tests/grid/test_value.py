@@ -321,3 +321,47 @@ def test_evaluate_one_is_the_batched_interpolant(dtype):
         np.testing.assert_allclose(many, one, atol=1e-5 if dtype == torch.float32 else 1e-11)
         shifted = ShiftedValue(gv, 0.3).values_at(x, tk)
         np.testing.assert_allclose(shifted, many - 0.3, atol=1e-12)
+
+
+def test_shift_within_the_last_seconds_ramps_in_with_its_rate_in_dvdt():
+    # V - delta w(t), w = 0 for tau >= 0.8, 1 for tau <= 0.3, linear between: on multilinear
+    # data the interpolant is exact, so the shifted value, its dV/dt (against central
+    # differences of the shifted value itself) and the single-state path are checked exactly.
+    grid = bounded_grid()
+    gv = grid_value(grid, multilinear)
+    delta, within, ramp = 0.05, 0.3, 0.5
+    sv = ShiftedValue(gv, delta, within=within, ramp=ramp)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(grid.lo, grid.hi, (300, 3))
+    t = rng.uniform(-1.0, 0.0, 300)
+    t[:4] = [-0.9, -0.6, -0.5, -0.1]  # before, inside (twice) and after the ramp
+    ev = sv.evaluate(torch.tensor(x), torch.tensor(t))
+    v, grad, dvdt = multilinear(x, t)
+    w = np.clip((t + within + ramp) / ramp, 0.0, 1.0)
+    np.testing.assert_allclose(ev.value.numpy(), v - delta * w, atol=1e-12)
+    np.testing.assert_allclose(ev.grad.numpy(), grad, atol=1e-12)
+    h = 1e-6
+    inside = (t > -(within + ramp) + h) & (t < -within - h)
+    assert inside.sum() > 50 and (~inside).sum() > 50
+    fd = (
+        sv.evaluate(torch.tensor(x), torch.tensor(t + h)).value
+        - sv.evaluate(torch.tensor(x), torch.tensor(t - h)).value
+    ).numpy() / (2 * h)
+    ok = np.abs(t - (-0.4)) > 2 * h  # the base's own dV/dt jumps at its slice at t = -0.4
+    np.testing.assert_allclose(ev.dvdt.numpy()[ok], fd[ok], atol=1e-6)
+    np.testing.assert_allclose(ev.dvdt.numpy()[inside], dvdt[inside] - delta / ramp, atol=1e-12)
+    for i in range(0, 300, 7):
+        v1, vt1, g1 = sv.evaluate_one(x[i], float(t[i]))
+        assert v1 == pytest.approx(float(ev.value[i]), abs=1e-12)
+        assert vt1 == pytest.approx(float(ev.dvdt[i]), abs=1e-12)
+    for tk in (-0.9, -0.55, -0.1):
+        np.testing.assert_allclose(
+            sv.values_at(x, tk), [sv.evaluate_one(xi, tk)[0] for xi in x], atol=1e-12
+        )
+    with pytest.raises(ValueError, match="exceeds the value's horizon"):
+        ShiftedValue(gv, delta, within=0.8, ramp=0.5)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="within"):
+            ShiftedValue(gv, delta, within=bad)
+    with pytest.raises(ValueError, match="ramp"):
+        ShiftedValue(gv, delta, within=0.3, ramp=0.0)

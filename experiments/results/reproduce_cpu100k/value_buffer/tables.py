@@ -5,7 +5,8 @@ not print, from the committed CSVs and summaries:
 
 1. the final actors with and without the filter (interventions included);
 2. SAC-RACBF's and SAC's 10-episode mean rewards from episode 37 on (the plateau);
-3. the probes, against the sweep's runs of the same seeds;
+3. the probes, against the sweep's runs of the same seeds (runs stopped early show fewer
+   episodes; episodes 35-44 compare them at the same point);
 4. the 200k-step probe.
 """
 
@@ -60,17 +61,20 @@ def plateau() -> None:
 
 
 def probes() -> None:
-    print("| run | end in target | unsafe | 10 s reward, last 10 | intervention rate, last 10 "
+    print("| run | episodes | end in target | unsafe | 10 s reward, last 10 "
+          "| 10 s reward, episodes 35-44 | intervention rate, last 10 "
           "| fallbacks / episode, last 10 | wall |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     runs = [RUNS / f"sac_racbf_seed{s}" for s in (13, 23)]
     runs += sorted(p for p in (HERE / "probes").iterdir() if not p.name.endswith("_200k"))
     for run in runs:
         rows, last = episodes(run), episodes(run)[-10:]
+        mid = f"{mean(rows[34:44], 'reward_first_10s'):.0f}" if len(rows) >= 44 else "-"
         wall = json.loads((run / "summary.json").read_text())["wall_s"] / 60
         print(
-            f"| {run.relative_to(HERE.parent)} | {count(rows, 'in_target_final')} / {len(rows)} "
-            f"| {count(rows, 'unsafe')} | {mean(last, 'reward_first_10s'):.0f} "
+            f"| {run.relative_to(HERE.parent)} | {len(rows)} "
+            f"| {count(rows, 'in_target_final')} / {len(rows)} "
+            f"| {count(rows, 'unsafe')} | {mean(last, 'reward_first_10s'):.0f} | {mid} "
             f"| {mean(last, 'intervention_rate'):.2f} | {mean(last, 'fallbacks'):.0f} "
             f"| {wall:.1f} min |"
         )
