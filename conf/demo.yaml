@@ -21,13 +21,10 @@ defaults:
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5), as conf/train_agent.yaml
-  alpha_knee: null              # v0: alpha(v) = k v + alpha_knee_slope (v - v0)+, steeper above v0; null: linear
-  alpha_knee_slope: 0.0         # the extra slope above the knee
   margin: 0.5                   # slack on the constraint, in V per second (README)
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
   lookahead_dt: null            # control period (0.01): one-step RK4 check of each action (README); null: off
   fallback_candidates: null     # N: an infeasible QP takes the best one-step action of N (needs lookahead_dt); null: bang-bang
-  fallback_within: null         # T (s, needs fallback_candidates): that choice only while time-to-go <= T, bang-bang before; null: always
   solver: closed_form           # closed_form | cvxpy
 
 demo:

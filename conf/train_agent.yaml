@@ -32,13 +32,9 @@ value:
   source: grid                  # grid: the grid solution of `problem` (cached) | neural: a trained network
   path: null                    # neural: the network file (deepra.neural.value.NeuralValue.load)
   delta: null                   # filter on V - delta; null: 0 (grid), the level stored in the file (neural)
-  delta_within: null            # grid: T (s), the shift only while time-to-go <= T (ramped in before); null: always
-  delta_ramp: 1.0               # s over which the shift ramps in before delta_within
 
 filter:
   alpha: 5.0                    # alpha(V) = k V (the paper: 5)
-  alpha_knee: null              # v0: alpha(v) = k v + alpha_knee_slope (v - v0)+, steeper above v0; null: linear
-  alpha_knee_slope: 0.0         # the extra slope above the knee
   # slack on the constraint, in V per second. 0.5: no failure in 4,000 adversarial rollouts on
   # the paper's grid (README), but it freezes a learning agent (10 s reward 1.7). 0.2 lets SAC
   # learn (10 s reward ~500 after 30k steps) with 2 unsafe episodes in 40 (2 seeds); 0 had
@@ -47,7 +43,6 @@ filter:
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
   lookahead_dt: null            # control period (0.01): one-step RK4 check of each action; null: off
   fallback_candidates: null     # N: an infeasible QP takes the best one-step action of N (needs lookahead_dt); null: bang-bang
-  fallback_within: null         # T (s, needs fallback_candidates): that choice only while time-to-go <= T, bang-bang before; null: always
   solver: closed_form           # closed_form | cvxpy
 
 train:

@@ -64,9 +64,7 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
 
     ``value.source``: ``grid``, the grid solution of ``cfg["problem"]`` (solved or loaded
     from the cache, :func:`deepra.grid.io.solve_from_config`), evaluated as ``V - value.delta``
-    where ``delta`` is set (a buffer against the grid's own error), only in the last
-    ``value.delta_within`` seconds when that is set (ramped in over ``value.delta_ramp``,
-    :class:`deepra.value.ShiftedValue`); ``neural``, the network at
+    where ``delta`` is set (a buffer against the grid's own error); ``neural``, the network at
     ``value.path`` (checked against ``cfg["problem"]``), evaluated as ``V - value.delta``
     (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
     """
@@ -74,19 +72,6 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
     source, delta = vcfg.get("source"), vcfg.get("delta")
     if delta is not None and (not isinstance(delta, (int, float)) or isinstance(delta, bool)):
         raise ValueError(f"value.delta must be a number or null, got {delta!r}")
-    within, ramp = vcfg.get("delta_within"), vcfg.get("delta_ramp", 1.0)
-    for key, val in (("delta_within", within), ("delta_ramp", ramp)):
-        if val is not None and (not isinstance(val, (int, float)) or isinstance(val, bool)):
-            raise ValueError(f"value.{key} must be a number or null, got {val!r}")
-    ramp = 1.0 if ramp is None else float(ramp)
-    if within is not None:
-        within = float(within)
-        if source != "grid":
-            raise ValueError("value.delta_within is for grid values (a network's level is its own)")
-        if not (within >= 0 and ramp > 0):
-            raise ValueError(
-                f"value.delta_within must be >= 0 and value.delta_ramp > 0, got {within}, {ramp}"
-            )
     if source == "grid":
         from deepra.grid.io import solve_from_config
 
@@ -100,10 +85,8 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
         if delta:
             from deepra.value import ShiftedValue
 
-            value = ShiftedValue(value, float(delta), within, ramp)
+            value = ShiftedValue(value, float(delta))
             where += f", filtered on V - {float(delta):g}"
-            if within is not None:
-                where += f" within {within:g} s of the deadline (ramped in over {ramp:g} s)"
         return value, where
     if source == "neural":
         if not vcfg.get("path"):

@@ -90,65 +90,24 @@ class ShiftedValue(ValueFunction):
 
     Filtering on ``V - delta`` keeps the state in ``{V >= delta}``, a buffer of ``delta``
     against the value function's own error (grid discretisation, a network's residual).
-
-    ``within = T`` applies the shift only near the deadline: in full while the time-to-go is
-    at most ``T``, ramping in linearly over the ``ramp`` seconds before, none earlier. The
-    ramp's rate enters ``dV/dt``, so a filter on it sees the level rise. A buffer at the
-    deadline is what brings a reach-avoid state into the target's interior; before the
-    return to base it only narrows what the agent may do. The ramp must end within the
-    base's horizon, where the filter reads ``dV/dt`` (beyond it the filter sets it to 0).
     """
 
-    def __init__(
-        self, base: ValueFunction, delta: float, within: float | None = None, ramp: float = 1.0
-    ) -> None:
+    def __init__(self, base: ValueFunction, delta: float) -> None:
         if not np.isfinite(delta):
             raise ValueError(f"value shift delta must be finite, got {delta}")
-        if within is not None:
-            if not (np.isfinite(within) and within >= 0):
-                raise ValueError(f"value shift 'within' must be finite and >= 0, got {within}")
-            if not (np.isfinite(ramp) and ramp > 0):
-                raise ValueError(f"value shift ramp must be finite and > 0, got {ramp}")
-            if within + ramp > base.horizon:
-                raise ValueError(
-                    f"value shift within + ramp = {within + ramp:g} s exceeds the value's "
-                    f"horizon {base.horizon:g} s (the filter freezes V beyond it)"
-                )
         self.base, self.delta = base, float(delta)
-        self.within = None if within is None else float(within)
-        self.ramp = float(ramp)
         self.state_dim, self.horizon = base.state_dim, base.horizon
-
-    def _weight(self, t: Tensor | float) -> tuple[Tensor | float, Tensor | float]:
-        """The share of ``delta`` applied at time ``t`` and its time derivative."""
-        if self.within is None:
-            return 1.0, 0.0
-        if torch.is_tensor(t):
-            u = (t + self.within + self.ramp) / self.ramp  # 0 at tau = within + ramp, 1 at within
-            inside = (u > 0) & (u < 1)
-            return u.clamp(0, 1), inside.to(t.dtype) / self.ramp
-        u = (float(t) + self.within + self.ramp) / self.ramp
-        return min(max(u, 0.0), 1.0), (1.0 / self.ramp if 0 < u < 1 else 0.0)
 
     def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
         ev = self.base.evaluate(x, t)
-        if self.within is None:
-            return ValueEvaluation(ev.value - self.delta, ev.dvdt, ev.grad)
-        w, dw = self._weight(torch.as_tensor(t, dtype=ev.value.dtype, device=ev.value.device))
-        return ValueEvaluation(ev.value - self.delta * w, ev.dvdt - self.delta * dw, ev.grad)
+        return ValueEvaluation(ev.value - self.delta, ev.dvdt, ev.grad)
 
     def evaluate_one(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
         v, vt, g = self.base.evaluate_one(x, t)
-        w, dw = self._weight(float(t))
-        return v - self.delta * w, vt - self.delta * dw, g
+        return v - self.delta, vt, g
 
     def values_at(self, x: np.ndarray, t: float) -> np.ndarray:
-        return self.base.values_at(x, t) - self.delta * self._weight(float(t))[0]
+        return self.base.values_at(x, t) - self.delta
 
     def __repr__(self) -> str:
-        if self.within is not None:
-            return (
-                f"ShiftedValue({self.base!r}, delta={self.delta:g}, within={self.within:g}, "
-                f"ramp={self.ramp:g})"
-            )
         return f"ShiftedValue({self.base!r}, delta={self.delta:g})"

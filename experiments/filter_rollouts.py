@@ -232,7 +232,6 @@ def run(
                 margin_band=fcfg.get("margin_band"),
                 lookahead_dt=fcfg.get("lookahead_dt"),
                 fallback_candidates=fcfg.get("fallback_candidates"),
-                fallback_within=fcfg.get("fallback_within"),
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):

@@ -59,7 +59,7 @@ CHECKPOINT_VERSION = 1
 
 TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
 METHOD = {"name", "filter"}
-VALUE = {"source", "path", "delta", "delta_within", "delta_ramp"}
+VALUE = {"source", "path", "delta"}
 FILTER = FILTER_KEYS
 TRAIN = {
     "seed",
@@ -85,12 +85,7 @@ RESUMABLE = {
 }
 # keys added after checkpoints were written, with the value that reproduces the older runs:
 # a checkpoint without one resumes when the run leaves it at that value
-ADDED_KEYS = {
-    "train.intervention_penalty": 0.0,
-    "filter.fallback_within": None,
-    "value.delta_within": None,
-    "value.delta_ramp": 1.0,
-}
+ADDED_KEYS = {"train.intervention_penalty": 0.0}
 BUFFER_ACTIONS = ("executed", "nominal", "both")
 LOSS_COLUMNS = [
     "step",

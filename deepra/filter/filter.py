@@ -30,17 +30,7 @@ from deepra.value import ValueFunction
 SolverName = Literal["auto", "closed_form", "cvxpy"]
 # The keys of an app's ``filter`` config node that :func:`filter_from_config` reads.
 FILTER_KEYS = frozenset(
-    {
-        "alpha",
-        "alpha_knee",
-        "alpha_knee_slope",
-        "margin",
-        "margin_band",
-        "lookahead_dt",
-        "fallback_candidates",
-        "fallback_within",
-        "solver",
-    }
+    {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
 )
 
 
@@ -84,11 +74,6 @@ class SafetyFilter:
     ``m > 1``): the one closest to ``u_nom`` that passes the one-step check, else the one with
     the largest ``V(x')``. On the cartpole, hanging down, one full-force step changes ``xdot``
     by 0.1, the target's whole half-width, so a bang-bang fallback near the deadline overshoots.
-    ``fallback_within = T`` (seconds, needs ``fallback_candidates``) uses that discrete-time
-    choice only while the time-to-go is at most ``T`` and the bang-bang one before: the
-    overshoot only matters near the deadline, and the discrete choice, which keeps the
-    action as close to ``u_nom`` as passes, leaves the state on the boundary, where the
-    next steps fall back again.
     ``solver``: ``"closed_form"`` (exact), ``"cvxpy"`` (a DPP problem built once), or
     ``"auto"``, which picks the closed form: the control set is a box and there is one
     constraint, so the closed form always applies.
@@ -112,7 +97,6 @@ class SafetyFilter:
         margin_band: float | None = None,
         lookahead_dt: float | None = None,
         fallback_candidates: int | None = None,
-        fallback_within: float | None = None,
     ) -> None:
         if value_fn.state_dim != dynamics.state_dim:
             raise ValueError(
@@ -148,14 +132,6 @@ class SafetyFilter:
             if self.lookahead_dt is None:
                 raise ValueError("fallback_candidates needs lookahead_dt (the one-step check)")
         self.fallback_candidates = fallback_candidates
-        if fallback_within is not None:
-            if not (math.isfinite(fallback_within) and fallback_within > 0):
-                raise ValueError(
-                    f"fallback_within must be None or finite and > 0, got {fallback_within}"
-                )
-            if fallback_candidates is None:
-                raise ValueError("fallback_within needs fallback_candidates (the discrete choice)")
-        self.fallback_within = None if fallback_within is None else float(fallback_within)
         self._numpy_batches = fallback_candidates is not None and _takes_numpy_batches(dynamics)
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
@@ -238,17 +214,14 @@ class SafetyFilter:
         except Exception as e:  # a solver bug must not stop training: fall back and say why
             sol = QPSolution(None, f"solver exception: {type(e).__name__}: {e}")
         elapsed = time.perf_counter() - start
-        discrete = self.fallback_candidates is not None and (
-            self.fallback_within is None or tau_f <= self.fallback_within
-        )
-        if not sol.ok and not discrete:
+        if not sol.ok and self.fallback_candidates is None:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
         u, reason = sol.u, None if sol.ok else f"QP {sol.status}"
         if sol.ok and self.lookahead_dt is not None:
             u, ok = self._lookahead_one(x_a, tau_f, v, grad, u, box_argmax(a, self.lo, self.hi))
             if not ok:
                 reason = "lookahead: no candidate passes the one-step check"
-        if reason is not None and discrete:
+        if reason is not None and self.fallback_candidates is not None:
             u_opt = box_argmax(a, self.lo, self.hi)
             u, ok = self._discrete_best_one(x_a, tau_f, v, grad, u_nom, u_opt)
             reason += "; best one-step action" + (" (passes)" if ok else "")
@@ -527,10 +500,7 @@ class SafetyFilter:
             u = u.index_put((i,), act)
             fallback = fallback.index_put((i,), ~ok)
         if self.fallback_candidates is not None:
-            near = fallback & finite
-            if self.fallback_within is not None:
-                near = near & (tau <= self.fallback_within)
-            i = near.nonzero().squeeze(-1)
+            i = (fallback & finite).nonzero().squeeze(-1)
             if i.numel():
                 act, _ = self._discrete_best(
                     x[i], tau[i], v[i], p[i], u_nom[i], u_opt[i], extra_t[i]
@@ -564,35 +534,6 @@ class BatchFilterResult:
     rate: Tensor
 
 
-@dataclass(frozen=True)
-class KneeAlpha:
-    """``alpha(v) = k v + k2 max(v - v0, 0)``: the paper's linear class-K function up to the
-    knee ``v0``, steeper above it.
-
-    A constant ``margin`` m holds the state near ``v = m / k``, a buffer the reach-avoid
-    filter needs at the deadline; but with a linear alpha the constraint also binds well
-    above that level, where V is only a little below its plateau, and a learning agent
-    spends most of its steps there with its actions changed. The knee keeps the level
-    (below ``v0`` nothing changes) and frees the band above it. Works on floats and tensors.
-    """
-
-    k: float
-    knee: float
-    slope: float
-
-    def __post_init__(self) -> None:
-        for name, val in (("alpha", self.k), ("alpha_knee_slope", self.slope)):
-            if not (math.isfinite(val) and val >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {val}")
-        if not (math.isfinite(self.knee) and self.knee >= 0):
-            raise ValueError(f"alpha_knee must be finite and >= 0, got {self.knee}")
-
-    def __call__(self, v):
-        if torch.is_tensor(v):
-            return self.k * v + self.slope * (v - self.knee).clamp(min=0)
-        return self.k * v + self.slope * max(v - self.knee, 0.0)
-
-
 def _takes_numpy_batches(dyn: ControlAffineDynamics) -> bool:
     """Whether ``f0``, ``G`` and ``D`` return numpy arrays for a numpy batch of states (the
     dynamics are written with ``xp``), so that many RK4 steps can run as one numpy pass."""
@@ -609,20 +550,15 @@ def filter_from_config(
     dynamics: ControlAffineDynamics, value_fn: ValueFunction, cfg: Mapping[str, Any]
 ) -> SafetyFilter:
     """A :class:`SafetyFilter` from an app's ``filter`` config node (``alpha``, ``margin``,
-    ``solver`` and optionally ``alpha_knee`` with ``alpha_knee_slope`` (:class:`KneeAlpha`),
-    ``margin_band``, ``lookahead_dt``, ``fallback_candidates`` and ``fallback_within``)."""
-    alpha: float | KneeAlpha = float(cfg["alpha"])
-    if cfg.get("alpha_knee") is not None:
-        alpha = KneeAlpha(alpha, float(cfg["alpha_knee"]), float(cfg.get("alpha_knee_slope", 0.0)))
+    ``solver`` and optionally ``margin_band``, ``lookahead_dt`` and ``fallback_candidates``)."""
     return SafetyFilter(
         dynamics,
         value_fn,
-        alpha=alpha,
+        alpha=float(cfg["alpha"]),
         margin=float(cfg["margin"]),
         margin_band=cfg.get("margin_band"),
         lookahead_dt=cfg.get("lookahead_dt"),
         fallback_candidates=cfg.get("fallback_candidates"),
-        fallback_within=cfg.get("fallback_within"),
         solver=cfg["solver"],
     )
 

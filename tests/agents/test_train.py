@@ -253,7 +253,7 @@ def test_unknown_env_key_and_bad_values_raise(grid_cache, tmp_path):
     with pytest.raises(ValueError, match="unknown.*'episode_len'"):
         APP.run({**cfg, "env": {**cfg["env"], "episode_len": 5}}, tmp_path)
     with pytest.raises(ValueError, match="buffer_action"):
-        APP.run({**cfg, "train": {**cfg["train"], "buffer_action": "both"}}, tmp_path)
+        APP.run({**cfg, "train": {**cfg["train"], "buffer_action": "neither"}}, tmp_path)
     with pytest.raises(ValueError, match="value.source"):
         c = tiny_config(grid_cache)
         APP.run({**c, "value": {"source": "table", "path": None}}, tmp_path)
@@ -321,21 +321,3 @@ def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
     np.testing.assert_array_equal(g1, g0)
     with pytest.raises(ValueError, match="value.delta must be a number"):
         Trainer({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")
-    # value.delta_within: the shift only near the deadline (horizon 1 s here)
-    late = {**cfg["value"], "delta": 0.05, "delta_within": 0.2, "delta_ramp": 0.5}
-    late_trainer = Trainer({**cfg, "value": late}, tmp_path / "late")
-    ramped = late_trainer.filter.value_fn
-    assert isinstance(ramped, ShiftedValue) and (ramped.within, ramped.ramp) == (0.2, 0.5)
-    assert "within 0.2 s of the deadline" in late_trainer.filter_info
-    assert ramped.evaluate_one(x, -0.9)[0] == pytest.approx(plain.evaluate_one(x, -0.9)[0])
-    assert ramped.evaluate_one(x, -0.1)[0] == pytest.approx(plain.evaluate_one(x, -0.1)[0] - 0.05)
-    for bad, match in (
-        ({"delta_within": "soon"}, "value.delta_within must be a number"),
-        ({"delta_within": 0.8}, "exceeds the value's horizon"),
-        ({"delta_within": 0.2, "delta_ramp": 0}, "delta_ramp > 0"),
-    ):
-        with pytest.raises(ValueError, match=match):
-            Trainer({**cfg, "value": {**late, **bad}}, tmp_path / "bad")
-    neural = {**cfg["value"], "source": "neural", "path": "x.pt", "delta_within": 1.0}
-    with pytest.raises(ValueError, match="delta_within is for grid values"):
-        Trainer({**cfg, "value": neural}, tmp_path / "n")

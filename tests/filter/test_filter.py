@@ -673,32 +673,3 @@ def test_discrete_fallback_batch_matches_single_calls_and_checks_its_setting():
     for bad in (1, 2.5, True):
         with pytest.raises(ValueError, match="fallback_candidates"):
             SafetyFilter(dyn, gv, lookahead_dt=0.01, fallback_candidates=bad)
-
-
-def test_fallback_within_is_bang_bang_before_and_discrete_near_the_deadline():
-    dyn, gv, rng = _random_cartpole_grid_value(9)
-    common = dict(alpha=5.0, margin=0.05, lookahead_dt=0.01)
-    bang = SafetyFilter(dyn, gv, **common)
-    disc = SafetyFilter(dyn, gv, fallback_candidates=9, **common)
-    mixed = SafetyFilter(dyn, gv, fallback_candidates=9, fallback_within=1.0, **common)
-    n = 200
-    x = rng.uniform([-1.5, -3, -5, -7], [1.5, 3, 5, 7], (n, 4))
-    tau, u_nom = rng.uniform(0, 2.0, n), rng.uniform(-1.5, 1.5, (n, 1))
-    out = mixed.filter_batch(torch.tensor(x), torch.tensor(tau), torch.tensor(u_nom))
-    differ = {"near": 0, "far": 0}
-    for i in range(n):
-        r = mixed(x[i], float(tau[i]), u_nom[i])
-        ref = (disc if tau[i] <= 1.0 else bang)(x[i], float(tau[i]), u_nom[i])
-        other = (bang if tau[i] <= 1.0 else disc)(x[i], float(tau[i]), u_nom[i])
-        np.testing.assert_allclose(r.action, ref.action, atol=1e-12)
-        assert r.fallback == ref.fallback and r.reason == ref.reason
-        np.testing.assert_allclose(out.action[i].numpy(), r.action, atol=1e-12)
-        assert bool(out.fallback[i]) == r.fallback
-        if abs(float(other.action[0]) - float(ref.action[0])) > 1e-9:
-            differ["near" if tau[i] <= 1.0 else "far"] += 1
-    assert differ["near"] > 0 and differ["far"] > 0  # both sides of T were exercised
-    for bad in (0.0, -1.0, float("inf"), float("nan")):
-        with pytest.raises(ValueError, match="fallback_within"):
-            SafetyFilter(dyn, gv, fallback_candidates=9, fallback_within=bad, **common)
-    with pytest.raises(ValueError, match="needs fallback_candidates"):
-        SafetyFilter(dyn, gv, fallback_within=1.0, **common)
