@@ -98,6 +98,23 @@ class CvxpyBoxQP:
             raise RuntimeError("the filter QP is not DPP")
 
     def solve(self, u_nom: Array, a: Array, b: float) -> QPSolution:
+        sol = self._solve(u_nom, a, b, self.solver_options)
+        # Clarabel 0.11 cycles to its iteration limit on some easy instances with its
+        # equilibration on (tests/filter: one found by hypothesis); one retry without it
+        # solves them. Not for a proven infeasible QP, and only when the user left the
+        # setting alone.
+        if (
+            not sol.ok
+            and self.solver == "CLARABEL"
+            and "equilibrate_enable" not in self.solver_options
+            and sol.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        ):
+            retry = self._solve(u_nom, a, b, {**self.solver_options, "equilibrate_enable": False})
+            if retry.ok:
+                return QPSolution(retry.u, f"{retry.status} (retried without equilibration)")
+        return sol
+
+    def _solve(self, u_nom: Array, a: Array, b: float, solver_options: dict) -> QPSolution:
         a = np.asarray(a, dtype=np.float64)
         self.u_nom.value = np.asarray(u_nom, dtype=np.float64)
         self.a.value = a
@@ -108,7 +125,7 @@ class CvxpyBoxQP:
             # property tests and kept as a regression test) and cvxpy then returned the
             # previous problem's solution with status "optimal". A fresh OSQP setup per
             # call is still cheap, and the DPP canonicalisation is reused either way.
-            options = {"warm_start": False, **self.solver_options}
+            options = {"warm_start": False, **solver_options}
             self.problem.solve(solver=self.solver, **options)
         except cp.error.SolverError as e:
             return QPSolution(None, f"solver error: {e}")

@@ -131,6 +131,14 @@ def test_clarabel_reference_solves_the_instance_it_once_cycled_on():
     assert sol.ok, sol.status
     np.testing.assert_allclose(sol.u, [0.5625, -1.875], atol=1e-6, rtol=0)
     np.testing.assert_allclose(solve_box_halfspace(u_nom, a, b, lo, hi).u, sol.u, atol=1e-6)
+    # the filter's own CLARABEL path (default options) retries without equilibration
+    default = CvxpyBoxQP(lo, hi, "CLARABEL").solve(u_nom, a, b)
+    assert default.ok and "retried without equilibration" in default.status
+    np.testing.assert_allclose(default.u, sol.u, atol=1e-6)
+    kept = CvxpyBoxQP(lo, hi, "CLARABEL", {"equilibrate_enable": True}).solve(u_nom, a, b)
+    assert "retried" not in kept.status  # an explicit setting is the user's: no retry
+    infeasible = CvxpyBoxQP(lo, hi, "CLARABEL").solve(u_nom, a, 10.0)
+    assert not infeasible.ok and infeasible.status == "infeasible"
 
 
 @FAST
