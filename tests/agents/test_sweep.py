@@ -107,9 +107,9 @@ def test_reproduce_experiments_compose_every_job(
             assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
             if experiment == "reproduce_cpu_racbf":  # dense slices before the deadline, buffer
                 assert cfg.dense_end.span == 0.5 and cfg.dense_end.n_times == 101
-                assert cfg.value.delta == 0.05
+                assert cfg.value.delta == 0.05 and cfg.filter.margin_band == 0.04
             elif cfg.value.source == "grid":
-                assert cfg.value.delta is None
+                assert cfg.value.delta is None and cfg.filter.margin_band is None
             if experiment.startswith("reproduce_cpu"):
                 assert cfg.filter.lookahead_dt == 0.01 and cfg.filter.fallback_candidates == 21
             if cfg.value.source == "neural":  # the learned arm's network is in the repository

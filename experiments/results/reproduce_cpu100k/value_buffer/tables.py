@@ -17,7 +17,8 @@ import json
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-RUNS = HERE.parent / "runs"
+RUNS = HERE / "runs"  # this sweep's reach-avoid runs
+SAC_RUNS = HERE.parent / "runs"
 SEEDS = (13, 23, 33, 43, 53)
 
 
@@ -55,7 +56,7 @@ def plateau() -> None:
     print("|---|---|")
     for method in ("sac_racbf", "sac"):
         for seed in SEEDS:
-            rows = episodes(RUNS / f"{method}_seed{seed}")
+            rows = episodes((RUNS if method != "sac" else SAC_RUNS) / f"{method}_seed{seed}")
             blocks = [mean(rows[i : i + 10], "reward_first_10s") for i in (36, 46, 56)]
             print(f"| {method}_seed{seed} | {', '.join(f'{b:.0f}' for b in blocks)} |")
 
@@ -65,7 +66,7 @@ def probes() -> None:
           "| 10 s reward, episodes 35-44 | intervention rate, last 10 "
           "| fallbacks / episode, last 10 | wall |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|")
-    runs = [RUNS / f"sac_racbf_seed{s}" for s in (13, 23)]
+    runs = [RUNS / f"sac_racbf_seed{s}" for s in (13, 23)]  # value_buffer/runs
     runs += sorted(p for p in (HERE / "probes").iterdir() if not p.name.endswith("_200k"))
     for run in runs:
         rows, last = episodes(run), episodes(run)[-10:]

@@ -141,7 +141,7 @@ value:
 filter:
   alpha: 5.0
   margin: 0.2
-  margin_band: null
+  margin_band: 0.04
   lookahead_dt: 0.01
   fallback_candidates: 21
   solver: closed_form
@@ -152,6 +152,7 @@ train:
   updates_per_step: 1
   buffer_size: null
   buffer_action: executed
+  intervention_penalty: 0.0
   checkpoint_every: 10000
   log_every: 250
   device: cpu
