@@ -72,7 +72,10 @@ def test_closed_form_feasible_and_optimal(inst):
     # every feasible w; test it on feasible box vertices and random feasible points.
     rng = np.random.default_rng(0)
     ws = lo + (hi - lo) * rng.random((200, a.size))
-    ws = ws[ws @ a >= b]
+    # feasibility of the test points on the scaled constraint: with a denormal ``a``
+    # (hypothesis found a = b = 5e-324) ``ws @ a`` rounds and calls infeasible points feasible
+    scale = float(np.max(np.abs(a))) or 1.0
+    ws = ws[ws @ (a / scale) >= b / scale]
     assert np.all((ws - sol.u) @ (sol.u - u_nom) >= -1e-9)
 
 
