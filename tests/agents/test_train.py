@@ -77,6 +77,19 @@ class _Recorder:
         return r
 
 
+def _record_env_rewards(trainer) -> list:
+    """The env's reward of every step the trainer takes, in order (a list filled as it runs)."""
+    rewards, env_step = [], trainer.env.step
+
+    def step(u):
+        out = env_step(u)
+        rewards.append(out[1])
+        return out
+
+    trainer.env.step = step
+    return rewards
+
+
 @pytest.mark.parametrize("stored", ["executed", "nominal"])
 def test_buffer_stores_the_executed_action_by_default(grid_cache, tmp_path, stored):
     over = [] if stored == "executed" else ["train.buffer_action=nominal"]
@@ -105,14 +118,7 @@ def test_intervention_penalty_is_charged_in_the_buffer_not_the_logs(grid_cache, 
     )
     trainer = Trainer(cfg, tmp_path / "run")
     trainer.filter = rec = _Recorder(random_filter(trainer))
-    env_rewards, env_step = [], trainer.env.step
-
-    def step(u):
-        out = env_step(u)
-        env_rewards.append(out[1])
-        return out
-
-    trainer.env.step = step
+    env_rewards = _record_env_rewards(trainer)
     trainer.run()
     nominal = np.array([c_[0] for c_ in rec.calls])
     executed = np.array([c_[1] for c_ in rec.calls])
@@ -139,14 +145,7 @@ def test_buffer_both_stores_the_executed_and_the_changed_nominal_transition(grid
     trainer = Trainer(cfg, tmp_path / "run")
     assert trainer.buffer.capacity == 300  # two transitions a step at most, none overwritten
     trainer.filter = rec = _Recorder(random_filter(trainer))
-    env_rewards, env_step = [], trainer.env.step
-
-    def step(u):
-        out = env_step(u)
-        env_rewards.append(out[1])
-        return out
-
-    trainer.env.step = step
+    env_rewards = _record_env_rewards(trainer)
     trainer.run()
     want_a, want_r = [], []
     for (u_nom, u, _), r in zip(rec.calls, env_rewards, strict=True):
