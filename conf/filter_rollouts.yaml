@@ -25,7 +25,6 @@ filter:
   margin_band: null       # V0: fade the margin out linearly over 0 <= V <= V0; null: constant
   lookahead_dt: null     # control period (0.01): check each action with one RK4 step of the model; null: off
   fallback_candidates: null  # N (needs lookahead_dt): infeasible QP takes the best one-step action of N; null: bang-bang
-  backup: false              # true (needs lookahead_dt): leave {V >= 0} only under the value's optimal control
   value_shift: [0.0]     # filter on V - delta: keep the state in {V >= delta}
   solver: closed_form    # the batched closed form (the cvxpy QP agrees to 1e-6, see tests)
 

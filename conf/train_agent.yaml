@@ -43,7 +43,6 @@ filter:
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
   lookahead_dt: null            # control period (0.01): one-step RK4 check of each action; null: off
   fallback_candidates: null     # N: an infeasible QP takes the best one-step action of N (needs lookahead_dt); null: bang-bang
-  backup: false                 # true (needs lookahead_dt): leave {V >= 0} only under the value's optimal control (a certified value's promise)
   solver: closed_form           # closed_form | cvxpy
 
 train:

@@ -44,7 +44,6 @@ COLUMNS = [
     "lookahead_dt",
     "fallback_candidates",
     "margin_band",
-    "backup",
     "start_level",
     "duration",
     "policy",
@@ -79,7 +78,6 @@ def write_table(rows: list[dict], path: Path) -> None:
         "margin",
         "shift",
         "lookahead",
-        "backup",
         "policy",
         "filter",
         "rollouts",
@@ -102,7 +100,6 @@ def write_table(rows: list[dict], path: Path) -> None:
                     f"{float(r['margin']):g}",
                     f"{float(r['value_shift']):g}",
                     str(r.get("lookahead_dt") or "off"),
-                    "on" if str(r.get("backup")) in ("True", "true", "1") else "off",
                     str(r["policy"]),
                     "on" if str(r["filtered"]) in ("True", "true", "1") else "off",
                     str(r["rollouts"]),
@@ -131,7 +128,6 @@ def write_summary(rows: list[dict], path: Path) -> None:
             f"{float(r['margin']):g}" if on else "-",
             f"{float(r['value_shift']):g}",
             str(r.get("lookahead_dt") or "off") if on else "-",
-            ("on" if str(r.get("backup")) in ("True", "true", "1") else "off") if on else "-",
             int(r["rollouts"]),
         )
         g = groups.setdefault(key, [0, 0, 0, 0, 0, 0, 0])
@@ -148,7 +144,6 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "margin",
         "shift",
         "lookahead",
-        "backup",
         "policies x rollouts",
         "failures",
         "misses",
@@ -156,10 +151,9 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "fallback steps",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for (prob, alpha, margin, shift, ahead, backup, n), g in sorted(groups.items()):
+    for (prob, alpha, margin, shift, ahead, n), g in sorted(groups.items()):
         lines.append(
-            f"| {prob} | {alpha} | {margin} | {shift} | {ahead} | {backup} | {g[6]} x {n} | "
-            f"{g[1]} / {g[0]} | "
+            f"| {prob} | {alpha} | {margin} | {shift} | {ahead} | {g[6]} x {n} | {g[1]} / {g[0]} | "
             f"{g[2]} / {g[0]} | {100 * g[4] / g[3]:.0f} % | {100 * g[5] / g[3]:.0f} % |"
         )
     path.write_text("\n".join(lines) + "\n")
@@ -240,7 +234,6 @@ def run(
                 margin_band=fcfg.get("margin_band"),
                 lookahead_dt=fcfg.get("lookahead_dt"),
                 fallback_candidates=fcfg.get("fallback_candidates"),
-                backup=fcfg.get("backup") or False,
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):
@@ -267,7 +260,6 @@ def run(
                         lookahead_dt=fcfg.get("lookahead_dt") or "",
                         fallback_candidates=fcfg.get("fallback_candidates") or "",
                         margin_band=fcfg.get("margin_band") or "",
-                        backup=bool(fcfg.get("backup")),
                         start_level=level,
                         duration=duration,
                         **{k: v for k, v in stats.row().items() if k in COLUMNS},

@@ -30,7 +30,7 @@ from deepra.value import ValueFunction
 SolverName = Literal["auto", "closed_form", "cvxpy"]
 # The keys of an app's ``filter`` config node that :func:`filter_from_config` reads.
 FILTER_KEYS = frozenset(
-    {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "backup", "solver"}
+    {"alpha", "margin", "margin_band", "lookahead_dt", "fallback_candidates", "solver"}
 )
 
 
@@ -74,14 +74,6 @@ class SafetyFilter:
     ``m > 1``): the one closest to ``u_nom`` that passes the one-step check, else the one with
     the largest ``V(x')``. On the cartpole, hanging down, one full-force step changes ``xdot``
     by 0.1, the target's whole half-width, so a bang-bang fallback near the deadline overshoots.
-    ``backup=True`` (needs ``lookahead_dt``) lets the state leave ``{V >= 0}`` only under the
-    value's optimal control ``pi = argmax_u grad V . G u``: at a state with ``V < 0`` the filter
-    applies ``pi``, and at a state with ``V >= 0`` it applies ``pi`` in place of any action
-    (QP, lookahead or fallback) whose one-step RK4 check gives ``V(x', t + dt) < 0``. So every
-    stretch outside the set follows ``pi`` from the set's last state, which is what a learned
-    value's certificate (:func:`deepra.neural.certify.certify`, on ``V - delta``) is about; it
-    says nothing about a minimal-change filter's own path out of the set, along which a
-    network's wrong gradient can steer into the failure set.
     ``solver``: ``"closed_form"`` (exact), ``"cvxpy"`` (a DPP problem built once), or
     ``"auto"``, which picks the closed form: the control set is a box and there is one
     constraint, so the closed form always applies.
@@ -105,7 +97,6 @@ class SafetyFilter:
         margin_band: float | None = None,
         lookahead_dt: float | None = None,
         fallback_candidates: int | None = None,
-        backup: bool = False,
     ) -> None:
         if value_fn.state_dim != dynamics.state_dim:
             raise ValueError(
@@ -141,11 +132,6 @@ class SafetyFilter:
             if self.lookahead_dt is None:
                 raise ValueError("fallback_candidates needs lookahead_dt (the one-step check)")
         self.fallback_candidates = fallback_candidates
-        if not isinstance(backup, bool):
-            raise ValueError(f"backup must be true or false, got {backup!r}")
-        if backup and self.lookahead_dt is None:
-            raise ValueError("backup needs lookahead_dt (the one-step check of leaving the set)")
-        self.backup = backup
         self._numpy_batches = fallback_candidates is not None and _takes_numpy_batches(dynamics)
         self.solver = "closed_form" if solver == "auto" else solver
         self.lo = dynamics.u_lo.numpy().astype(np.float64)
@@ -239,14 +225,6 @@ class SafetyFilter:
             u_opt = box_argmax(a, self.lo, self.hi)
             u, ok = self._discrete_best_one(x_a, tau_f, v, grad, u_nom, u_opt)
             reason += "; best one-step action" + (" (passes)" if ok else "")
-        if self.backup and (reason is not None or self._need(v) < 0):
-            # (a passed lookahead already has V(x') >= need, so it stays in the set if need >= 0)
-            u_pi = self._backup_one(x_a, tau_f, v, grad, a, u)
-            if u_pi is not None:
-                u = u_pi
-                reason = "backup: " + (
-                    "outside {V >= 0}" if v < 0 else "the action would leave {V >= 0}"
-                )
         if u.size == 1:
             change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
         else:
@@ -281,23 +259,6 @@ class SafetyFilter:
             if v1 > best_v:
                 best, best_v = c, v1
         return best, False
-
-    def _backup_one(
-        self, x: np.ndarray, tau: float, v: float, p: np.ndarray, a: np.ndarray, u: np.ndarray
-    ) -> np.ndarray | None:
-        """The optimal control where :attr:`backup` calls for it (``V < 0``, or ``u``'s
-        one-step check leaves ``{V >= 0}``), else ``None``: ``u`` stands."""
-        u_pi = box_argmax(a, self.lo, self.hi)
-        if v < 0:
-            return u_pi
-        if np.array_equal(u, u_pi):
-            return None
-        at_x = self.dynamics.affine_terms(x)
-        s = p if self._additive_d else p @ at_x[2]
-        d = self._cd - self._rd * np.sign(s)
-        t1 = -min(max(tau - self.lookahead_dt, 0.0), self.horizon)
-        v1 = self.value_fn.evaluate_one(self._rk4_one(x, at_x, u, d, self.lookahead_dt), t1)[0]
-        return None if v1 >= 0 else u_pi  # NaN takes the backup too
 
     def _rk4_one(
         self, x: np.ndarray, at_x: tuple, u: np.ndarray, d: np.ndarray, dt: float
@@ -437,10 +398,6 @@ class SafetyFilter:
         pick = torch.where(ok.any(-1), torch.where(ok, dist, math.inf).argmin(-1), v1.argmax(-1))
         return cand[torch.arange(bsz), pick], ok.any(-1)
 
-    def _need(self, v: float) -> float:
-        """The one-step check's bound on ``V(x')``: ``V + dt (-alpha(V) + margin)``."""
-        return v + self.lookahead_dt * (-float(self.alpha(v)) + self._margin_at(v))
-
     def _margin_at(self, v: float) -> float:
         """The constraint's extra slack at value ``v``: constant, or faded out over the band."""
         if self.margin_band is None:
@@ -549,19 +506,6 @@ class SafetyFilter:
                     x[i], tau[i], v[i], p[i], u_nom[i], u_opt[i], extra_t[i]
                 )
                 u = u.index_put((i,), act)
-        if self.backup:
-            use = ~(v >= 0)
-            i = (~use).nonzero().squeeze(-1)
-            if i.numel():
-                s_i = (p[i].unsqueeze(-2) @ dyn.D(x[i])).squeeze(-2)
-                cd_i, rd_i = dyn.disturbance_box(x[i])
-                d_i = torch.broadcast_to(cd_i - rd_i * torch.sign(s_i), s_i.shape)
-                x1 = dyn.rk4_step(x[i], u[i], d_i, self.lookahead_dt)
-                t1 = -(tau[i] - self.lookahead_dt).clamp(min=0.0, max=self.horizon)
-                v1 = self.value_fn.value(x1, t1).to(torch.float64)
-                use = use.index_put((i,), ~(v1 >= 0))
-            u = torch.where(use.unsqueeze(-1), u_opt, u)
-            fallback = fallback | use
         au = (a * u).sum(-1)
         return BatchFilterResult(
             action=u,
@@ -606,8 +550,7 @@ def filter_from_config(
     dynamics: ControlAffineDynamics, value_fn: ValueFunction, cfg: Mapping[str, Any]
 ) -> SafetyFilter:
     """A :class:`SafetyFilter` from an app's ``filter`` config node (``alpha``, ``margin``,
-    ``solver`` and optionally ``margin_band``, ``lookahead_dt``, ``fallback_candidates`` and
-    ``backup``)."""
+    ``solver`` and optionally ``margin_band``, ``lookahead_dt`` and ``fallback_candidates``)."""
     return SafetyFilter(
         dynamics,
         value_fn,
@@ -616,7 +559,6 @@ def filter_from_config(
         margin_band=cfg.get("margin_band"),
         lookahead_dt=cfg.get("lookahead_dt"),
         fallback_candidates=cfg.get("fallback_candidates"),
-        backup=cfg.get("backup") or False,
         solver=cfg["solver"],
     )
 
