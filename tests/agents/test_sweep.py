@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -12,7 +13,10 @@ import pytest
 from agent_helpers import TINY
 from reference import load_experiment
 
+from deepra.neural.value import NeuralValue
+
 ROOT = Path(__file__).resolve().parents[2]
+RECERTIFY = "experiments/results/reproduce_cpu100k/learned_arm/recertify.json"
 
 
 def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
@@ -114,4 +118,7 @@ def test_reproduce_experiments_compose_every_job(
                 assert cfg.filter.lookahead_dt == 0.01 and cfg.filter.fallback_candidates == 21
             if cfg.value.source == "neural":  # the learned arm's network is in the repository
                 assert (ROOT / cfg.value.path).is_file()
+                # ... at the level its recertification found (learned_arm/recertify.json)
+                cert = json.loads((ROOT / RECERTIFY).read_text())["certificate"]
+                assert NeuralValue.load(ROOT / cfg.value.path).delta == cert["delta"]
     GlobalHydra.instance().clear()

@@ -127,13 +127,14 @@ method:
 value:
   source: neural
   path: experiments/results/neural_cartpole/backup_boundary_loss/value_certified.pt
-  delta: null
+  delta: 0.6354447007179261
 filter:
   alpha: 5.0
   margin: 0.2
   margin_band: null
   lookahead_dt: 0.01
   fallback_candidates: 21
+  backup: false
   solver: closed_form
 train:
   seed: 13
@@ -142,6 +143,7 @@ train:
   updates_per_step: 1
   buffer_size: null
   buffer_action: executed
+  intervention_penalty: 0.0
   checkpoint_every: 10000
   log_every: 250
   device: cpu

@@ -127,18 +127,14 @@ method:
 value:
   source: neural
   path: experiments/results/neural_cartpole/backup_boundary_loss/value_certified.pt
-  delta: null
-  delta_within: null
-  delta_ramp: 1.0
+  delta: 0.6354447007179261
 filter:
   alpha: 5.0
-  alpha_knee: null
-  alpha_knee_slope: 0.0
   margin: 0.2
   margin_band: null
   lookahead_dt: 0.01
   fallback_candidates: 21
-  fallback_within: null
+  backup: false
   solver: closed_form
 train:
   seed: 23

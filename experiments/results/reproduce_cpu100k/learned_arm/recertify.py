@@ -1,0 +1,104 @@
+"""Recertify the learned cartpole value behind the learned-value arm with 10x the samples,
+and measure where the environment's starts lie against its certified level.
+
+    python experiments/results/reproduce_cpu100k/learned_arm/recertify.py   # ~3 min, 1 thread
+
+The arm's value, ``neural_cartpole/backup_boundary_loss/value_certified.pt``, was certified
+with 2,000 calibration and 3,000 verification rollouts (``delta = 0.541``, 4 failures, so
+``eps <= 0.49 %`` at confidence 0.999; ``certification.json`` there). This runs the same
+procedure (``deepra.neural.certify.certify``, ``criterion="safety"``, the network's own
+optimal control against the disturbance worst for its gradient, start times every 0.01 s of
+``[-10, 0]``) with 20,000 and 7,000, on another seed, writes ``recertify.json`` and saves
+the network with the new level as ``value_recertified.pt`` beside the original (the
+learned arm's value in ``conf/method/sac_racbf_learned.yaml``).
+
+It also samples 2,000 states uniform in the target box, where the environment starts every
+episode (``conf/env/cartpole_swingup.yaml``, ``start: target``), and reports the raw
+network's value there at ``t = -10`` (the filter freezes time beyond the horizon) and the
+share at or above each level: a start below the level begins outside the set the filter
+keeps.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+
+from deepra.neural.certify import certify
+from deepra.neural.value import NeuralValue
+from deepra.problem import problem_from_config
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[3]
+VALUE = ROOT / "experiments/results/neural_cartpole/backup_boundary_loss/value_certified.pt"
+N_CALIBRATE, N_VERIFY, BETA, SEED = 20_000, 7_000, 1e-3, 1
+STORED_DELTA = 0.5412181615829469  # certification.json of the network's directory
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    raw = NeuralValue.load(VALUE, delta=0.0)
+    pcfg = raw.metadata["problem_config"]
+    problem = problem_from_config(pcfg)
+    lo = [-1.9, -math.pi, -10.0, -10.0]  # the problem's grid box, as in certification.json
+    hi = [1.9, math.pi, 10.0, 10.0]
+
+    gen = torch.Generator().manual_seed(0)
+    # the target box of conf/problem/cartpole.yaml (theta wrapped below)
+    t_lo = torch.tensor([-1.1, math.pi - 0.25, -0.1, -0.25], dtype=torch.float64)
+    t_hi = torch.tensor([-0.8, math.pi + 0.25, 0.1, 0.25], dtype=torch.float64)
+    starts = t_lo + (t_hi - t_lo) * torch.rand(2000, 4, generator=gen, dtype=torch.float64)
+    starts[:, 1] = (starts[:, 1] + math.pi) % (2 * math.pi) - math.pi
+    with torch.no_grad():
+        v_start = raw.value(starts, -10.0).to(torch.float64)
+
+    t0 = time.perf_counter()
+    cert = certify(
+        raw,
+        problem,
+        lo,
+        hi,
+        n_calibrate=N_CALIBRATE,
+        n_verify=N_VERIFY,
+        beta=BETA,
+        criterion="safety",
+        seed=SEED,
+    )
+    out = {
+        "value": str(VALUE.relative_to(ROOT)),
+        "certificate": cert.to_dict(),
+        "seconds": time.perf_counter() - t0,
+        "target_starts": {
+            "n": len(v_start),
+            "value_at_t-10": {
+                "min": float(v_start.min()),
+                "p05": float(v_start.quantile(0.05)),
+                "median": float(v_start.median()),
+                "max": float(v_start.max()),
+            },
+            "share_at_or_above": {
+                f"{d:.4f}": float((v_start >= d).double().mean())
+                for d in (0.0, STORED_DELTA, cert.delta)
+            },
+        },
+    }
+    saved = raw.with_delta(cert.delta).save(VALUE.with_name("value_recertified.pt"), pcfg)
+    out["saved"] = str(saved.resolve().relative_to(ROOT))
+    (HERE / "recertify.json").write_text(json.dumps(out, indent=1) + "\n")
+    c = out["certificate"]
+    print(
+        f"delta {c['delta']:.4f}: {c['calibration_failures']} of {c['n_calibrate']} calibration "
+        f"rollouts failed; {c['verify_failures']} of {c['n_verify']} verification rollouts "
+        f"from V >= delta failed, eps <= {100 * c['eps']:.2f} % (confidence {1 - BETA:g}); "
+        f"{100 * c['learned_share']:.2f} % of box x times kept"
+    )
+    for lvl, share in out["target_starts"]["share_at_or_above"].items():
+        print(f"target-box starts with V(x, -10) >= {lvl}: {100 * share:.1f} %")
+
+
+if __name__ == "__main__":
+    main()
