@@ -28,6 +28,7 @@ from pathlib import Path
 
 import torch
 
+from deepra.grid.grid import Grid
 from deepra.neural.certify import certify
 from deepra.neural.value import NeuralValue
 from deepra.problem import problem_from_config
@@ -36,21 +37,22 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[3]
 VALUE = ROOT / "experiments/results/neural_cartpole/backup_boundary_loss/value_certified.pt"
 N_CALIBRATE, N_VERIFY, BETA, SEED = 20_000, 7_000, 1e-3, 1
-STORED_DELTA = 0.5412181615829469  # certification.json of the network's directory
 
 
 def main() -> None:
     torch.set_num_threads(1)
+    stored_delta = NeuralValue.load(VALUE).delta  # certification.json's level
     raw = NeuralValue.load(VALUE, delta=0.0)
     pcfg = raw.metadata["problem_config"]
     problem = problem_from_config(pcfg)
-    lo = [-1.9, -math.pi, -10.0, -10.0]  # the problem's grid box, as in certification.json
-    hi = [1.9, math.pi, 10.0, 10.0]
+    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
+    lo = [a.lo for a in grid.axes]  # the problem's grid box, as in certification.json
+    hi = [a.hi for a in grid.axes]
 
     gen = torch.Generator().manual_seed(0)
-    # the target box of conf/problem/cartpole.yaml (theta wrapped below)
-    t_lo = torch.tensor([-1.1, math.pi - 0.25, -0.1, -0.25], dtype=torch.float64)
-    t_hi = torch.tensor([-0.8, math.pi + 0.25, 0.1, 0.25], dtype=torch.float64)
+    # the problem's target box (theta wrapped below)
+    t_lo = torch.tensor(problem.target.lo, dtype=torch.float64)
+    t_hi = torch.tensor(problem.target.hi, dtype=torch.float64)
     starts = t_lo + (t_hi - t_lo) * torch.rand(2000, 4, generator=gen, dtype=torch.float64)
     starts[:, 1] = (starts[:, 1] + math.pi) % (2 * math.pi) - math.pi
     with torch.no_grad():
@@ -82,7 +84,7 @@ def main() -> None:
             },
             "share_at_or_above": {
                 f"{d:.4f}": float((v_start >= d).double().mean())
-                for d in (0.0, STORED_DELTA, cert.delta)
+                for d in (0.0, stored_delta, cert.delta)
             },
         },
     }
