@@ -11,3 +11,4 @@ env:
   reward_steps: 1000         # info["reward_first_10s"] sums the first 10 s, as in the paper
   start: target              # target: uniform in the target box (the authors' code) | hanging: dm_control's centred start
   no_reset: false            # true: each episode starts where the previous one ended (SAC-RACBF-noreset)
+  observe_time: false        # true: the obs also carries the episode's phase [cos, sin](2 pi k / 1500), so a time-varying filter is Markov to the agent (not in the paper)

@@ -1,6 +1,7 @@
 """The paper's cartpole swing-up as a gymnasium environment on the modified MuJoCo model.
 
-Observation ``[x, cos th, sin th, xdot, thetadot]`` (dm_control's), action ``u in [-1, 1]``
+Observation ``[x, cos th, sin th, xdot, thetadot]`` (dm_control's; with ``observe_time`` also
+the episode's phase ``[cos, sin](2 pi k / K)`` after ``k`` of ``K`` steps, see ``_obs``), action ``u in [-1, 1]``
 (force ``gear * u``), dm_control's smooth swing-up reward, 15 s episodes that end by
 truncation. ``info`` carries the reach-avoid bookkeeping of the paper: the state ``z``
 (theta wrapped to ``[-pi, pi)``), ``l`` and ``g`` with ``in_target = l >= 0`` and
@@ -70,6 +71,7 @@ class CartpoleSwingupEnv(gym.Env):
         reward_steps: int | None = None,
         start: str | None = None,
         no_reset: bool | None = None,
+        observe_time: bool | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
@@ -84,7 +86,10 @@ class CartpoleSwingupEnv(gym.Env):
             reward_steps=reward_steps,
             start=start,
             no_reset=no_reset,
+            observe_time=observe_time,
         )
+        # Runs recorded before the key existed observed no time; they still load.
+        cfg.setdefault("observe_time", False)
         cfg.update({k: v for k, v in given.items() if v is not None})
         missing, unknown = set(given) - set(cfg), set(cfg) - set(given) - {"id"}
         if missing or unknown:
@@ -123,9 +128,11 @@ class CartpoleSwingupEnv(gym.Env):
         self.episode_steps = int(cfg["episode_steps"])
         self.reward_steps = int(cfg["reward_steps"])
         self.no_reset = bool(cfg["no_reset"])
+        self.observe_time = bool(cfg["observe_time"])
 
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        hi = np.array([np.inf, 1.0, 1.0, np.inf, np.inf], dtype=np.float32)
+        hi = np.array([np.inf, 1.0, 1.0, np.inf, np.inf] + [1.0, 1.0] * self.observe_time)
+        hi = hi.astype(np.float32)
         self.observation_space = gym.spaces.Box(-hi, hi, dtype=np.float32)
 
         self._steps = 0
@@ -297,7 +304,15 @@ class CartpoleSwingupEnv(gym.Env):
 
     def _obs(self, z: Sequence[float]) -> np.ndarray:
         x, th, xd, thd = z
-        return np.array([x, math.cos(th), math.sin(th), xd, thd], dtype=np.float32)
+        obs = [x, math.cos(th), math.sin(th), xd, thd]
+        if self.observe_time:
+            # A reach-avoid filter acts differently at the same state as the deadline nears,
+            # so without the time the filtered environment is not Markov for the agent. The
+            # phase is periodic: the obs at truncation (tau = 0) equals a fresh episode's
+            # (tau = T), which is what the bootstrapped truncation assumes comes next.
+            phase = TWO_PI * self._steps / self.episode_steps
+            obs += [math.cos(phase), math.sin(phase)]
+        return np.array(obs, dtype=np.float32)
 
     def _info(self, z: tuple[float, float, float, float]) -> dict[str, Any]:
         g = -self._s_fail(z)

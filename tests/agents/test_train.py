@@ -226,6 +226,17 @@ def test_no_reset_method_chains_episodes(grid_cache, tmp_path):
     assert cfg["problem"]["mode"] == "tube" and cfg["env"]["no_reset"] is True
 
 
+def test_observe_time_reaches_the_agent_and_its_buffer(grid_cache, tmp_path):
+    cfg = tiny_config(grid_cache, "train.total_steps=120", "env.observe_time=true")
+    trainer = Trainer(cfg, tmp_path / "run")
+    trainer.run()
+    obs = trainer.buffer.obs[:120]
+    assert obs.shape == (120, 7)
+    k = np.arange(120) % cfg["env"]["episode_steps"]  # the phase restarts with each episode
+    phase = 2 * np.pi * k / cfg["env"]["episode_steps"]
+    np.testing.assert_allclose(obs[:, 5:], np.stack([np.cos(phase), np.sin(phase)], 1), atol=1e-6)
+
+
 @pytest.mark.parametrize(
     "where, override",
     [

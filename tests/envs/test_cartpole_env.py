@@ -344,3 +344,36 @@ def test_snapshot_continues_the_episode_exactly(env: CartpoleSwingupEnv) -> None
         other.set_state(dict(snap, mujoco=np.zeros(3)))
     with pytest.raises(RuntimeError, match="reset"):
         CartpoleSwingupEnv().get_state()
+
+
+# --- the time in the observation ---------------------------------------------------------
+def test_observe_time_appends_a_periodic_phase() -> None:
+    k_total = 40
+    plain = CartpoleSwingupEnv(episode_steps=k_total)
+    timed = CartpoleSwingupEnv(episode_steps=k_total, observe_time=True)
+    assert plain.observation_space.shape == (5,) and timed.observation_space.shape == (7,)
+    o_plain, _ = plain.reset(seed=3)
+    o_timed, _ = timed.reset(seed=3)
+    np.testing.assert_array_equal(o_timed[:5], o_plain)  # the same physics, one more feature
+    np.testing.assert_allclose(o_timed[5:], [1.0, 0.0])
+    first = o_timed
+    rng = np.random.default_rng(0)
+    for k in range(1, k_total + 1):
+        u = rng.uniform(-1, 1, size=1)
+        o_plain, *_ = plain.step(u)
+        o_timed, _, _, trunc, info = timed.step(u)
+        np.testing.assert_array_equal(o_timed[:5], o_plain)
+        phase = 2 * math.pi * k / k_total
+        np.testing.assert_allclose(o_timed[5:], [math.cos(phase), math.sin(phase)], atol=1e-6)
+        assert timed.observation_space.contains(o_timed)
+    # At truncation the phase has come round to a fresh episode's: what the bootstrapped
+    # value of the last transition is read at, and in no-reset mode what follows.
+    assert trunc and info["time_to_go"] == 0.0
+    np.testing.assert_allclose(o_timed[5:], first[5:], atol=1e-6)
+
+
+def test_run_configs_from_before_observe_time_still_load() -> None:
+    cfg = env_config()
+    del cfg["observe_time"]
+    e = CartpoleSwingupEnv(cfg)
+    assert not e.observe_time and e.reset(seed=0)[0].shape == (5,)
