@@ -1,13 +1,14 @@
-"""The reach-avoid runs of four sweeps side by side, from their episodes.csv and
+"""The reach-avoid runs of five sweeps side by side, from their episodes.csv and
 summary.json: the bang-bang fallback (``bang_bang_fallback/runs/``), the discrete-time
 fallback (``discrete_fallback/runs/``), the discrete-time fallback with the filter on
-``V - 0.05`` (``value_buffer/runs/``), and the same with the margin faded out over
-``0 <= V - 0.05 <= 0.04`` (the current sweep, ``runs/``).
+``V - 0.05`` (``value_buffer/runs/``), the same with the margin faded out over
+``0 <= V - 0.05 <= 0.04`` (the current sweep, ``runs/``), and that with the episode's phase
+in the agent's observation (``time_obs/runs/``).
 
     python experiments/results/reproduce_cpu100k/compare.py
 
 "episodes with min V < level" counts the episodes in which the filter's value, ``V - delta``,
-went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the last two.
+went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the last three.
 
 A second table describes the misses (episodes not in the target at the deadline): how many
 fall in the last half of each run, the largest distance beyond the box in the worst
@@ -26,6 +27,7 @@ SWEEPS = {
     "best of 21": HERE / "discrete_fallback" / "runs",
     "best of 21, V - 0.05": HERE / "value_buffer" / "runs",
     "V - 0.05, margin band 0.04": HERE / "runs",
+    "margin band 0.04, time observed": HERE / "time_obs" / "runs",
 }
 METHODS = ("sac_racbf", "sac_racbf_noreset")
 SEEDS = (13, 23, 33, 43, 53)
