@@ -63,6 +63,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/filter_latency.py
 	$(BIN)/python benchmarks/sac_speed.py
 	$(BIN)/python benchmarks/splice_memory.py
+	$(BIN)/python benchmarks/neural_di.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks

@@ -1,7 +1,10 @@
 """experiments/train_value.py and evaluate_value.py end to end, double integrator on CPU.
 
-The training test is the acceptance check of the CPU recipe (conf/neural/cpu.yaml): about a
-minute of training reaches IoU >= 0.95 of ``{V >= 0}`` against a fine (201^2) grid solution.
+The training test is the acceptance check of the CPU recipe (conf/neural/cpu.yaml): its fixed
+budget (6000 iterations of 1000 points, about a minute on an idle core) reaches IoU >= 0.95
+of ``{V >= 0}`` against a fine (201^2) grid solution. Its time against the 2-minute target is
+measured by ``benchmarks/neural_di.py`` (``make bench``), not asserted here: a busy machine
+would fail a wall-clock assertion.
 """
 
 from __future__ import annotations
@@ -66,7 +69,6 @@ def test_double_integrator_trains_to_iou_095_on_cpu(trained):
         f"IoU mean {ms['iou']:.4f} per t {[round(m['iou'], 4) for m in per_t.values()]}, "
         f"false-safe {100 * ms['false_safe']:.2f} %, MSE {ms['mse']:.2g}"
     )
-    assert summary["train_seconds"] < 120
     assert ms["iou"] >= 0.95
     assert all(m["iou"] >= 0.9 for m in per_t.values())
     assert ms["false_safe"] < 0.01
@@ -89,7 +91,6 @@ def test_double_integrator_backup_loss_trains_to_iou_095(tmp_path):
     print(
         f"\nDI neural, backup loss: IoU {ms['iou']:.4f}, false-safe {100 * ms['false_safe']:.2f} %"
     )
-    assert summary["train_seconds"] < 120
     assert ms["iou"] >= 0.95 and ms["false_safe"] < 0.01
     assert "loss/backup" in summary["last"]
 
