@@ -35,35 +35,35 @@ RECIPE = {
 }
 
 
-def _train(tmp: Path, extra: dict[str, str]) -> dict:
+def _load_app():
     spec = importlib.util.spec_from_file_location(
         "train_value", ROOT / "experiments" / "train_value.py"
     )
     app = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(app)
-    over = [f"{k}={v}" for k, v in {**RECIPE, "cache_dir": str(tmp / "cache"), **extra}.items()]
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
-        cfg = compose("train_value", overrides=over)
-    return app.run(cfg, tmp / "run")
+    return app
 
 
 def main() -> None:
-    rows = {}
+    app = _load_app()
+    seconds = []
     for name, extra in {
         "pde loss (default)": {},
         "backup loss": {"neural.loss.kind": "backup"},
     }.items():
         with tempfile.TemporaryDirectory() as tmp:
-            s = _train(Path(tmp), extra)
-        rows[name] = s
+            over = {**RECIPE, "cache_dir": f"{tmp}/cache", **extra}
+            with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+                cfg = compose("train_value", overrides=[f"{k}={v}" for k, v in over.items()])
+            s = app.run(cfg, Path(tmp) / "run")
+        seconds.append(s["train_seconds"])
         ms = s["metrics_mean"]["states"]
         print(
             f"{name:>20}: {s['train_seconds']:6.1f} s training ({s['train_seconds'] / TARGET_S:.2f} "
             f"of the {TARGET_S:.0f} s target), {s['iterations_per_second']:.0f} it/s, "
             f"IoU {ms['iou']:.4f}, false-safe {100 * ms['false_safe']:.2f} %"
         )
-    pde, backup = (rows[k]["train_seconds"] for k in rows)
-    print(f"backup loss / pde loss training time: {backup / pde:.2f}")
+    print(f"backup loss / pde loss training time: {seconds[1] / seconds[0]:.2f}")
 
 
 if __name__ == "__main__":

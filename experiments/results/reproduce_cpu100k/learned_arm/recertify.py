@@ -22,7 +22,6 @@ keeps.
 from __future__ import annotations
 
 import json
-import math
 import time
 from pathlib import Path
 
@@ -50,11 +49,11 @@ def main() -> None:
     hi = [a.hi for a in grid.axes]
 
     gen = torch.Generator().manual_seed(0)
-    # the problem's target box (theta wrapped below)
+    # the problem's target box, theta wrapped by the dynamics
     t_lo = torch.tensor(problem.target.lo, dtype=torch.float64)
     t_hi = torch.tensor(problem.target.hi, dtype=torch.float64)
     starts = t_lo + (t_hi - t_lo) * torch.rand(2000, 4, generator=gen, dtype=torch.float64)
-    starts[:, 1] = (starts[:, 1] + math.pi) % (2 * math.pi) - math.pi
+    starts = problem.dynamics.wrap(starts)
     with torch.no_grad():
         v_start = raw.value(starts, -10.0).to(torch.float64)
 
