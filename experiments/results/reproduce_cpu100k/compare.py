@@ -1,14 +1,15 @@
-"""The reach-avoid runs of five sweeps side by side, from their episodes.csv and
+"""The reach-avoid runs of six sweeps side by side, from their episodes.csv and
 summary.json: the bang-bang fallback (``bang_bang_fallback/runs/``), the discrete-time
 fallback (``discrete_fallback/runs/``), the discrete-time fallback with the filter on
 ``V - 0.05`` (``value_buffer/runs/``), the same with the margin faded out over
-``0 <= V - 0.05 <= 0.04`` (the current sweep, ``runs/``), and that with the episode's phase
-in the agent's observation (``time_obs/runs/``).
+``0 <= V - 0.05 <= 0.04`` (the current sweep, ``runs/``), that with the episode's phase
+in the agent's observation (``time_obs/runs/``), and the margin faded out over
+``0 <= V - 0.05 <= 0.01`` instead (``band_0.01/runs/``).
 
     python experiments/results/reproduce_cpu100k/compare.py
 
 "episodes with min V < level" counts the episodes in which the filter's value, ``V - delta``,
-went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the last three.
+went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the last four.
 
 A second table describes the misses (episodes not in the target at the deadline): how many
 fall in the last half of each run, the largest distance beyond the box in the worst
@@ -28,6 +29,7 @@ SWEEPS = {
     "best of 21, V - 0.05": HERE / "value_buffer" / "runs",
     "V - 0.05, margin band 0.04": HERE / "runs",
     "margin band 0.04, time observed": HERE / "time_obs" / "runs",
+    "V - 0.05, margin band 0.01": HERE / "band_0.01" / "runs",
 }
 METHODS = ("sac_racbf", "sac_racbf_noreset")
 SEEDS = (13, 23, 33, 43, 53)
