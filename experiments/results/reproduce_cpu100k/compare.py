@@ -14,12 +14,18 @@ went below 0 at some step: V < 0 in the first two sweeps, V < 0.05 in the last f
 A second table describes the misses (episodes not in the target at the deadline): how many
 fall in the last half of each run, the largest distance beyond the box in the worst
 coordinate, and which coordinate is the worst, over each method's runs in that sweep.
+
+A third table gives, per run, when it left the low plateau (the first episode of three in a
+row with a 10 s reward of at least 650; episodes count from 0, as in episodes.csv), how many
+episodes dipped below V = 0 itself (``V - delta < -delta``, delta read from the run's
+config.yaml), and the lowest V.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -34,6 +40,13 @@ SWEEPS = {
 METHODS = ("sac_racbf", "sac_racbf_noreset")
 SEEDS = (13, 23, 33, 43, 53)
 DIMS = ("x", "theta", "xdot", "thetadot")
+ESCAPE = 650.0  # 10 s reward of the upper plateau (0.89 of SAC's 728)
+
+
+def value_delta(run: Path) -> float:
+    """The run's ``value.delta`` (0 when null), from its resolved config.yaml."""
+    m = re.search(r"^value:\n(?:  .*\n)*?  delta: (\S+)$", (run / "config.yaml").read_text(), re.M)
+    return 0.0 if m is None or m.group(1) == "null" else float(m.group(1))
 
 
 def misses(root: Path, method: str) -> str | None:
@@ -89,6 +102,28 @@ def main() -> None:
             row = misses(root, method)
             if row is not None:
                 print(f"| {method} | {name} {row}")
+    print()
+    print(
+        "| method | seed | filter | left the plateau at episode | episodes with V < 0 | lowest V |"
+    )
+    print("|---|---|---|---|---|---|")
+    for method in METHODS:
+        for seed in SEEDS:
+            for name, root in SWEEPS.items():
+                run = root / f"{method}_seed{seed}"
+                if not (run / "episodes.csv").is_file():
+                    continue
+                rows = list(csv.DictReader((run / "episodes.csv").open()))
+                reward = [float(r["reward_first_10s"]) for r in rows]
+                esc = next(
+                    (i for i in range(len(reward) - 2) if min(reward[i : i + 3]) >= ESCAPE), None
+                )
+                delta = value_delta(run)
+                v = [float(r["min_value"]) + delta for r in rows]
+                print(
+                    f"| {method} | {seed} | {name} | {'never' if esc is None else esc} "
+                    f"| {sum(x < 0 for x in v)} | {min(v):.3f} |"
+                )
 
 
 if __name__ == "__main__":
