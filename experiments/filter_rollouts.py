@@ -5,7 +5,9 @@
     python experiments/filter_rollouts.py problem=cartpole_demo rollouts.n=200
 
 Writes into the Hydra run dir: ``rollouts.csv`` (one row per problem, alpha, margin, value
-shift, policy and filtered/unfiltered) and ``rollouts.md`` (the same as a table). With
+shift, policy and filtered/unfiltered), ``rollouts.md`` (the same as a table) and
+``starts.csv`` (one row per start and configuration: the start, its value and whether that
+rollout failed or missed, to see where the failures begin). With
 ``results_dir`` set the rows are appended to ``<results_dir>/rollouts.csv`` as well, and
 ``<results_dir>/rollouts.md`` is rewritten from everything there. Never prompts.
 """
@@ -23,6 +25,7 @@ from typing import Any
 
 import hydra
 import numpy as np
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, original_cwd, run_app
@@ -222,9 +225,12 @@ def run(
     lo = np.array([a.lo for a in grid.axes])
     hi = np.array([a.hi for a in grid.axes])
     rows: list[dict] = []
+    per_start: list[dict] = []
+    dims = list(problem.dynamics.state_names)
     for shift in shifts:
         level = max(float(rcfg["start_level"]), 0.0)
         starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
+        v0 = value.value(torch.as_tensor(starts, dtype=torch.float64), -duration).numpy()
         for alpha, margin in itertools.product(alphas, margins):
             filt = SafetyFilter(
                 problem.dynamics,
@@ -265,6 +271,14 @@ def run(
                         **{k: v for k, v in stats.row().items() if k in COLUMNS},
                     )
                     rows.append(row)
+                    which = {"value_shift": shift, "alpha": alpha, "margin": margin}
+                    which |= {"policy": policy, "filtered": filtered}
+                    for i, x in enumerate(starts):
+                        state = dict(zip(dims, (float(c) for c in x), strict=True))
+                        flags = {"failed": stats.failed[i], "missed": stats.missed[i]}
+                        per_start.append(
+                            {**which, "start": i, **state, "value": float(v0[i]), **flags}
+                        )
                     print(
                         f"[filter_rollouts] alpha {alpha:g} margin {margin:g} shift {shift:g} "
                         f"lookahead {fcfg.get('lookahead_dt') or 'off'} "
@@ -275,6 +289,10 @@ def run(
                     )
                     sys.stdout.flush()
     _write_csv(rows, output_dir / "rollouts.csv")
+    with (output_dir / "starts.csv").open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(per_start[0]))
+        writer.writeheader()
+        writer.writerows(per_start)
     write_table(rows, output_dir / "rollouts.md")
     if plain.get("results_dir"):
         res = Path(plain["results_dir"])

@@ -20,21 +20,24 @@
 #   the worst from 82 to 100 % in target at the same reward. V <= 0.1 (the target's xdot
 #   half-width), so 0.07 and more leave the agent no room and freeze it
 #   (experiments/results/reproduce_cpu100k/value_buffer/).
-# - filter.margin_band = 0.04: the margin fades out linearly over 0 <= V - 0.05 <= 0.04. The
+# - filter.margin_band = 0.01: the margin fades out linearly over 0 <= V - 0.05 <= 0.01. The
 #   constant margin held the state near V - 0.05 = 0.2 / 5 = 0.04, i.e. V >= 0.09 of at most
 #   0.11, everywhere: the agents learned to swing up into a corner at x = 1.1 m and could not
 #   leave it (the detour passes states below that level), so the filter changed 54-76 % of
 #   their actions and the reward stayed near 600. Faded out, the margin still acts at the
 #   buffer's edge, where the deadline needs it (a constant margin of 0.05 missed the target
-#   in 8 of 66 episodes), and leaves the agent room above it
-#   (experiments/results/reproduce_cpu100k/, "The margin band").
+#   in 8 of 66 episodes), and leaves the agent room above it. Where the agent pushes into the
+#   constraint the state settles at V - 0.05 = 0.2 / (5 + 0.2 / band): 0.02 with a band of
+#   0.04 (5 seeds: reward 0.89 and 0.85 of SAC's), 0.008 with 0.01 (0.96 and 0.88; 0 unsafe
+#   and 97 % in target either way, more dips below V = 0 with 0.01)
+#   (experiments/results/reproduce_cpu100k/band_0.01/ and "The margin band").
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu_racbf
 train:
   total_steps: 100000
 filter:
   margin: 0.2
-  margin_band: 0.04
+  margin_band: 0.01
   lookahead_dt: 0.01
   fallback_candidates: 21
 dense_end:

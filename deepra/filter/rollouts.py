@@ -143,6 +143,9 @@ class RolloutStats:
     # the action: its 1 % quantile says how much slack the linearised constraint needs.
     rate_error_p01: float
     wall_s: float
+    # Per rollout, in the order of ``starts``: to see where the failures and misses begin.
+    failed: tuple[bool, ...] = ()
+    missed: tuple[bool, ...] = ()
 
     def row(self) -> dict[str, Any]:
         return asdict(self)
@@ -222,4 +225,6 @@ def run_rollouts(
         min_value=min_value,
         rate_error_p01=float(np.quantile(np.concatenate(errors), 0.01)) if errors else math.nan,
         wall_s=time.perf_counter() - start_time,
+        failed=tuple(bool(f) for f in failed),
+        missed=tuple(bool(m) for m in missed),
     )

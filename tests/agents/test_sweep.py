@@ -111,7 +111,7 @@ def test_reproduce_experiments_compose_every_job(
             assert cfg.problem.mode == ("avoid" if m == "sac_cbf" else "tube")
             if experiment == "reproduce_cpu_racbf":  # dense slices before the deadline, buffer
                 assert cfg.dense_end.span == 0.5 and cfg.dense_end.n_times == 101
-                assert cfg.value.delta == 0.05 and cfg.filter.margin_band == 0.04
+                assert cfg.value.delta == 0.05 and cfg.filter.margin_band == 0.01
             elif cfg.value.source == "grid":
                 assert cfg.value.delta is None and cfg.filter.margin_band is None
             if experiment.startswith("reproduce_cpu"):
@@ -121,4 +121,43 @@ def test_reproduce_experiments_compose_every_job(
                 # ... at the level its recertification found (learned_arm/recertify.json)
                 cert = json.loads((ROOT / RECERTIFY).read_text())["certificate"]
                 assert NeuralValue.load(ROOT / cfg.value.path).delta == cert["delta"]
+    GlobalHydra.instance().clear()
+
+
+def test_committed_table1_runs_match_the_experiment_configs():
+    """Table 1's reach-avoid rows (``band_0.01/runs``) were run with what ``make reproduce``
+    runs now: the committed configs agree with ``reproduce_cpu_racbf.yaml`` key by key."""
+    import yaml
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    runs = ROOT / "experiments/results/reproduce_cpu100k/band_0.01/runs"
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        for m in ("sac_racbf", "sac_racbf_noreset"):
+            want = compose(
+                "train_agent",
+                overrides=[
+                    "+experiment=reproduce_cpu_racbf",
+                    "problem=cartpole_resolved",
+                    f"method={m}",
+                ],
+            )
+            dirs = sorted(runs.glob(f"{m}_seed*"))
+            assert len(dirs) == 5, dirs
+            for d in dirs:
+                got = yaml.safe_load((d / "config.yaml").read_text())
+                assert got["method"]["name"] == m and got["problem"]["name"] == want.problem.name
+                for key in (
+                    "margin",
+                    "margin_band",
+                    "lookahead_dt",
+                    "fallback_candidates",
+                    "alpha",
+                ):
+                    assert got["filter"][key] == want.filter[key], (d.name, key)
+                assert got["value"]["delta"] == want.value.delta
+                assert got["dense_end"] == dict(want.dense_end)
+                assert got["train"]["total_steps"] == want.train.total_steps
+                assert got["agent"] == dict(want.agent), d.name
     GlobalHydra.instance().clear()

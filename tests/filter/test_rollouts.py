@@ -50,6 +50,9 @@ def test_default_filter_has_no_failures_where_the_unfiltered_policy_fails(demo, 
     assert on.failures == 0, on
     assert on.interventions > 0 and off.interventions == 0
     assert on.steps == off.steps == len(starts) * round(value.horizon / 0.01)
+    # the per-rollout flags add up to the counts, in the order of the starts
+    assert len(off.failed) == len(on.missed) == len(starts)
+    assert sum(off.failed) == off.failures and sum(on.missed) == on.misses
 
 
 def test_the_app_runs_on_a_neural_value(tmp_path):
@@ -73,6 +76,17 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     assert [r["filtered"] for r in rows] == [True, False]
     assert all(r["rollouts"] == 3 for r in rows)
     assert rows[0]["grid"].startswith("neural") and "delta -0.5" in rows[0]["grid"]
+    # starts.csv: one row per start and configuration, its flags adding up to the counts
+    import csv
+
+    with (tmp_path / "out" / "starts.csv").open() as fh:
+        starts = list(csv.DictReader(fh))
+    assert len(starts) == 6 and {"x", "theta", "xdot", "thetadot"} <= set(starts[0])
+    assert all(float(s["value"]) >= 0.0 for s in starts)  # drawn from V - delta >= 0
+    for r in rows:
+        mine = [s for s in starts if s["filtered"] == str(r["filtered"])]
+        assert sum(s["failed"] == "True" for s in mine) == r["failures"]
+        assert sum(s["missed"] == "True" for s in mine) == r["misses"]
     cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
     with pytest.raises(ValueError, match="no network file"):
         load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)

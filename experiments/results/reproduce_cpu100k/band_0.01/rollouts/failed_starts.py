@@ -1,0 +1,49 @@
+"""Where the adversarial rollouts' failures start: the starts of ``starts_band_*.csv``
+(written by ``experiments/filter_rollouts.py``), binned by speed and by the value at the start.
+
+    python experiments/results/reproduce_cpu100k/band_0.01/rollouts/failed_starts.py
+
+Each bin counts the rollouts (4 policies x the starts in it) and how many failed, so a cause
+that lives at high speed, where the velocity-stretched grid is coarse, shows as a rising share.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+BINS = {
+    "|xdot|": ("xdot", [0.0, 1.0, 2.0, 4.0, 6.0]),
+    "|thetadot|": ("thetadot", [0.0, 2.0, 4.0, 8.0]),
+    "V at the start": ("value", [0.05, 0.1, 0.2, 0.5, 10.0]),
+}
+
+
+def rows(path: Path) -> list[dict]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def main() -> None:
+    files = sorted(HERE.glob("starts_band_*.csv"))
+    if not files:
+        raise SystemExit(f"no starts_band_*.csv in {HERE}: run filter_rollouts.py first (README)")
+    for f in files:
+        rs = rows(f)
+        fails = [r for r in rs if r["failed"] == "True"]
+        print(f"## {f.name}: {len(fails)} of {len(rs)} rollouts failed\n")
+        for label, (key, edges) in BINS.items():
+            print(f"| {label} | rollouts | failed | share |\n|---|---|---|---|")
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                inside = [r for r in rs if lo <= abs(float(r[key])) < hi]
+                bad = sum(r["failed"] == "True" for r in inside)
+                share = f"{100 * bad / len(inside):.1f} %" if inside else "-"
+                print(f"| {lo:g} to {hi:g} | {len(inside)} | {bad} | {share} |")
+            print()
+        starts = {r["start"] for r in fails}
+        print(f"{len(starts)} distinct starts failed under at least one policy.\n")
+
+
+if __name__ == "__main__":
+    main()
