@@ -15,8 +15,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 BINS = {
     "|xdot|": ("xdot", [0.0, 1.0, 2.0, 4.0, 6.0]),
-    "|thetadot|": ("thetadot", [0.0, 2.0, 4.0, 8.0]),
-    "V at the start": ("value", [0.05, 0.1, 0.2, 0.5, 10.0]),
+    "|thetadot|": ("thetadot", [0.0, 2.0, 4.0, 6.0, 8.0]),
+    "V at the start": ("value", [0.05, 0.075, 0.1, 0.125]),
 }
 
 
