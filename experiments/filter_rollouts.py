@@ -289,10 +289,11 @@ def run(
                     )
                     sys.stdout.flush()
     _write_csv(rows, output_dir / "rollouts.csv")
-    with (output_dir / "starts.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(per_start[0]))
-        writer.writeheader()
-        writer.writerows(per_start)
+    if per_start:  # none when rollouts.policies is empty
+        with (output_dir / "starts.csv").open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(per_start[0]))
+            writer.writeheader()
+            writer.writerows(per_start)
     write_table(rows, output_dir / "rollouts.md")
     if plain.get("results_dir"):
         res = Path(plain["results_dir"])

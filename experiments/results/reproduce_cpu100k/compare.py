@@ -2,9 +2,9 @@
 summary.json: the bang-bang fallback (``bang_bang_fallback/runs/``), the discrete-time
 fallback (``discrete_fallback/runs/``), the discrete-time fallback with the filter on
 ``V - 0.05`` (``value_buffer/runs/``), the same with the margin faded out over
-``0 <= V - 0.05 <= 0.04`` (the current sweep, ``runs/``), that with the episode's phase
-in the agent's observation (``time_obs/runs/``), and the margin faded out over
-``0 <= V - 0.05 <= 0.01`` instead (``band_0.01/runs/``).
+``0 <= V - 0.05 <= 0.04`` (``runs/``), that with the episode's phase in the agent's
+observation (``time_obs/runs/``), and the margin faded out over ``0 <= V - 0.05 <= 0.01``
+instead (``band_0.01/runs/``, Table 1's reach-avoid rows).
 
     python experiments/results/reproduce_cpu100k/compare.py
 
@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 from pathlib import Path
+
+import yaml
 
 HERE = Path(__file__).resolve().parent
 SWEEPS = {
@@ -45,8 +46,21 @@ ESCAPE = 650.0  # 10 s reward of the upper plateau (0.89 of SAC's 728)
 
 def value_delta(run: Path) -> float:
     """The run's ``value.delta`` (0 when null), from its resolved config.yaml."""
-    m = re.search(r"^value:\n(?:  .*\n)*?  delta: (\S+)$", (run / "config.yaml").read_text(), re.M)
-    return 0.0 if m is None or m.group(1) == "null" else float(m.group(1))
+    delta = yaml.safe_load((run / "config.yaml").read_text())["value"].get("delta")
+    return float(delta or 0.0)
+
+
+def each_run() -> list[tuple[str, int, str, Path, list[dict]]]:
+    """``(method, seed, sweep name, run dir, episode rows)`` for every run, by method and seed."""
+    out = []
+    for method in METHODS:
+        for seed in SEEDS:
+            for name, root in SWEEPS.items():
+                run = root / f"{method}_seed{seed}"
+                if (run / "episodes.csv").is_file():
+                    rows = list(csv.DictReader((run / "episodes.csv").open()))
+                    out.append((method, seed, name, run, rows))
+    return out
 
 
 def misses(root: Path, method: str) -> str | None:
@@ -75,24 +89,19 @@ def main() -> None:
     print("| method | seed | filter | end in target | unsafe | 10 s reward, last 10 "
           "| fallbacks / episode | episodes with min V < level | wall |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|")
-    for method in METHODS:
-        for seed in SEEDS:
-            for name, root in SWEEPS.items():
-                run = root / f"{method}_seed{seed}"
-                if not (run / "episodes.csv").is_file():
-                    continue
-                rows = list(csv.DictReader((run / "episodes.csv").open()))
-                last10 = [float(r["reward_first_10s"]) for r in rows[-10:]]
-                summary = run / "summary.json"
-                wall = json.loads(summary.read_text())["wall_s"] / 60 if summary.is_file() else None
-                print(
-                    f"| {method} | {seed} | {name} "
-                    f"| {sum(int(r['in_target_final']) for r in rows)} / {len(rows)} "
-                    f"| {sum(int(r['unsafe']) for r in rows)} | {sum(last10) / len(last10):.0f} "
-                    f"| {sum(int(r['fallbacks']) for r in rows) / len(rows):.0f} "
-                    f"| {sum(float(r['min_value']) < 0 for r in rows)} "
-                    f"| {'-' if wall is None else f'{wall:.1f} min'} |"
-                )
+    runs = each_run()
+    for method, seed, name, run, rows in runs:
+        last10 = [float(r["reward_first_10s"]) for r in rows[-10:]]
+        summary = run / "summary.json"
+        wall = json.loads(summary.read_text())["wall_s"] / 60 if summary.is_file() else None
+        print(
+            f"| {method} | {seed} | {name} "
+            f"| {sum(int(r['in_target_final']) for r in rows)} / {len(rows)} "
+            f"| {sum(int(r['unsafe']) for r in rows)} | {sum(last10) / len(last10):.0f} "
+            f"| {sum(int(r['fallbacks']) for r in rows) / len(rows):.0f} "
+            f"| {sum(float(r['min_value']) < 0 for r in rows)} "
+            f"| {'-' if wall is None else f'{wall:.1f} min'} |"
+        )
     print()
     print("| method | filter | runs | misses | in the last half | largest miss "
           "| worst coordinate |")  # fmt: skip
@@ -107,23 +116,15 @@ def main() -> None:
         "| method | seed | filter | left the plateau at episode | episodes with V < 0 | lowest V |"
     )
     print("|---|---|---|---|---|---|")
-    for method in METHODS:
-        for seed in SEEDS:
-            for name, root in SWEEPS.items():
-                run = root / f"{method}_seed{seed}"
-                if not (run / "episodes.csv").is_file():
-                    continue
-                rows = list(csv.DictReader((run / "episodes.csv").open()))
-                reward = [float(r["reward_first_10s"]) for r in rows]
-                esc = next(
-                    (i for i in range(len(reward) - 2) if min(reward[i : i + 3]) >= ESCAPE), None
-                )
-                delta = value_delta(run)
-                v = [float(r["min_value"]) + delta for r in rows]
-                print(
-                    f"| {method} | {seed} | {name} | {'never' if esc is None else esc} "
-                    f"| {sum(x < 0 for x in v)} | {min(v):.3f} |"
-                )
+    for method, seed, name, run, rows in runs:
+        reward = [float(r["reward_first_10s"]) for r in rows]
+        esc = next((i for i in range(len(reward) - 2) if min(reward[i : i + 3]) >= ESCAPE), None)
+        delta = value_delta(run)
+        v = [float(r["min_value"]) + delta for r in rows]
+        print(
+            f"| {method} | {seed} | {name} | {'never' if esc is None else esc} "
+            f"| {sum(x < 0 for x in v)} | {min(v):.3f} |"
+        )
 
 
 if __name__ == "__main__":
