@@ -5,6 +5,7 @@
 
 Each bin counts the rollouts (4 policies x the starts in it) and how many failed, so a cause
 that lives at high speed, where the velocity-stretched grid is coarse, shows as a rising share.
+Last, the width of the grid's thetadot cells in each speed bin.
 """
 
 from __future__ import annotations
@@ -25,6 +26,26 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def cell_widths() -> None:
+    """The widths of the ``cartpole_resolved`` grid's thetadot cells in each speed bin."""
+    import numpy as np
+
+    from deepra.config import app_config
+    from deepra.grid.grid import Grid
+    from deepra.problem import problem_from_config
+
+    pcfg = app_config("solve_grid", ["problem=cartpole_resolved"])["problem"]
+    grid = Grid.from_config(pcfg["grid"], problem_from_config(pcfg).dynamics.periodic_dims)
+    nodes = np.asarray(grid.axes[3].nodes())
+    width, mid = np.diff(nodes), np.abs(nodes[:-1] + nodes[1:]) / 2
+    print("| |thetadot| | grid cell widths (rad/s) |\n|---|---|")
+    edges = BINS["|thetadot|"][1]
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        w = width[(mid >= lo) & (mid < hi)]
+        print(f"| {lo:g} to {hi:g} | {w.min():.2f} to {w.max():.2f} |")
+    print()
+
+
 def main() -> None:
     files = sorted(HERE.glob("starts_band_*.csv"))
     if not files:
@@ -43,6 +64,7 @@ def main() -> None:
             print()
         starts = {r["start"] for r in fails}
         print(f"{len(starts)} distinct starts failed under at least one policy.\n")
+    cell_widths()
 
 
 if __name__ == "__main__":
