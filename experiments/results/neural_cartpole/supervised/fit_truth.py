@@ -1,0 +1,91 @@
+"""A capacity check, not a recipe: fit the CPU recipe's network to the grid truth itself.
+
+The reach-avoid losses (VI residual, one-step backup) learn V from the dynamics alone. Here the
+same network (``neural=cartpole_cpu``'s model, sampler, optimiser and iteration count) is
+regressed on the truth's values at the sampled ``(x, tau)``, with the recipe's norm, over the
+whole horizon from the first iteration. Whatever IoU this reaches bounds what any loss can get
+from this network at this budget; the gap to the recipe's IoU is what the loss loses.
+
+    python experiments/results/neural_cartpole/supervised/fit_truth.py OUT [hydra overrides]
+    python experiments/evaluate_value.py problem=cartpole value=OUT/value.pt certify.enabled=false
+
+With ``neural.model.squash=c`` the labels are ``c tanh(V / c)``: the exact value of the
+squashed problem (deepra.neural.model.squash), same zero level set.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from deepra.neural.loss import reduce
+from deepra.neural.metrics import load_truth
+from deepra.neural.model import squash
+from deepra.neural.train import NeuralConfig, Sampler, learning_rate
+from deepra.neural.value import build_network, normalisation_bounds, save_network
+
+ROOT = Path(__file__).resolve().parents[4]
+
+
+def main(out: Path, overrides: list[str]) -> None:
+    with initialize_config_dir(str(ROOT / "conf"), version_base=None):
+        defaults = [d for d in ("problem=cartpole", "neural=cartpole_cpu")
+                    if not any(o.startswith(d.split("=")[0] + "=") for o in overrides)]  # fmt: skip
+        cfg = compose("train_value", [*defaults, *overrides])
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    problem_cfg = plain["problem"]
+    neural = NeuralConfig.from_config(plain["neural"])
+    if neural.model.target_scale is not None:
+        raise SystemExit(
+            "target_scale changes the problem's values; the truth has no labels for it"
+        )
+    truth, truth_from = load_truth(
+        plain["truth"],
+        problem_cfg,
+        plain["solver"],
+        plain["n_times"],
+        ROOT / plain["cache_dir"],
+        False,
+        plain.get("dense_end"),
+    )
+    if truth is None:
+        raise SystemExit("this check needs truth.source=grid or file")
+    torch.set_num_threads(neural.train.threads or torch.get_num_threads())
+    torch.manual_seed(neural.train.seed)
+    model = build_network(problem_cfg, neural.model)
+    gen = torch.Generator().manual_seed(neural.train.seed)
+    lo, hi = normalisation_bounds(problem_cfg)
+    sampler = Sampler(model, lo, hi, neural.sampling, gen)
+    opt = torch.optim.Adam(model.parameters(), lr=neural.optim.lr, betas=neural.optim.betas)
+    horizon = model.problem.horizon
+    start, n = time.perf_counter(), neural.train.iterations
+    for it in tqdm(range(n), mininterval=30, desc="fit_truth"):
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(neural, it)
+        x, tau = sampler.sample(horizon)
+        with torch.no_grad():
+            y = squash(truth.value(x.double(), -tau.double()), neural.model.squash).float()
+        loss = reduce(model(x, tau) - y, neural.loss.norm)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    seconds = time.perf_counter() - start
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"fit": "supervised on the grid truth", "truth": truth_from, "overrides": overrides}
+    save_network(model, problem_cfg, out / "value.pt", metadata=meta)
+    summary = {**meta, "iterations": n, "train_seconds": seconds, "last_loss": float(loss)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        raise SystemExit(__doc__)
+    main(Path(sys.argv[1]), sys.argv[2:])
