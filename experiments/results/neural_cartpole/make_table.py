@@ -4,7 +4,8 @@
 
 Each run directory here holds the summary.json of experiments/train_value.py (or, for a run
 stopped by its wall-time limit, of experiments/evaluate_value.py on its checkpoint) and the
-zero-level-set figure.
+zero-level-set figure. The rows ``supervised/*`` are not recipes: the CPU recipe's network
+fitted to the grid truth itself (``supervised/fit_truth.py``), a bound on what it can represent.
 """
 
 from __future__ import annotations
@@ -19,13 +20,15 @@ TIMES = ["-0.8", "-1.6", "-2.4", "-3.2"]
 
 def main() -> None:
     rows = []
-    for path in sorted(HERE.glob("*/summary.json")):
+    for path in sorted(HERE.glob("*/summary.json")) + sorted(
+        HERE.glob("supervised/*/summary.json")
+    ):
         d = json.loads(path.read_text())
         per = d["metrics"]["states"]
         mean = d["metrics_mean"]["states"]
         rows.append(
             {
-                "run": path.parent.name,
+                "run": path.parent.relative_to(HERE).as_posix(),
                 "recipe": d.get("recipe", ""),
                 "train_min": round(d["train_seconds"] / 60, 1) if "train_seconds" in d else "",
                 "iterations": d.get("iterations", ""),

@@ -7,7 +7,12 @@ whole horizon from the first iteration. Whatever IoU this reaches bounds what an
 from this network at this budget; the gap to the recipe's IoU is what the loss loses.
 
     python experiments/results/neural_cartpole/supervised/fit_truth.py OUT [hydra overrides]
-    python experiments/evaluate_value.py problem=cartpole value=OUT/value.pt certify.enabled=false
+    python experiments/results/neural_cartpole/supervised/fit_truth.py OUT --evaluate [overrides]
+
+It writes ``OUT/value.pt`` and ``OUT/summary.json`` with the metrics of train_value's final
+evaluation (the same evaluator: ``eval.states`` uniform states of seed ``eval.seed``, the
+figure's slice, the four slice times), so ``../make_table.py`` lists it beside the recipes;
+``--evaluate`` only re-evaluates an existing ``OUT/value.pt``.
 
 With ``neural.model.squash=c`` the labels are ``c tanh(V / c)``: the exact value of the
 squashed problem (deepra.neural.model.squash), same zero level set.
@@ -19,6 +24,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 from hydra import compose, initialize_config_dir
@@ -26,15 +32,16 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from deepra.neural.loss import reduce
-from deepra.neural.metrics import load_truth
+from deepra.neural.metrics import mean_over_times, truth_and_evaluator
 from deepra.neural.model import squash
 from deepra.neural.train import NeuralConfig, Sampler, learning_rate
-from deepra.neural.value import build_network, normalisation_bounds, save_network
+from deepra.neural.value import NeuralValue, build_network, normalisation_bounds, save_network
+from deepra.problem import problem_from_config
 
 ROOT = Path(__file__).resolve().parents[4]
 
 
-def main(out: Path, overrides: list[str]) -> None:
+def main(out: Path, overrides: list[str], evaluate_only: bool) -> None:
     with initialize_config_dir(str(ROOT / "conf"), version_base=None):
         defaults = [d for d in ("problem=cartpole", "neural=cartpole_cpu")
                     if not any(o.startswith(d.split("=")[0] + "=") for o in overrides)]  # fmt: skip
@@ -46,17 +53,37 @@ def main(out: Path, overrides: list[str]) -> None:
         raise SystemExit(
             "target_scale changes the problem's values; the truth has no labels for it"
         )
-    truth, truth_from = load_truth(
-        plain["truth"],
-        problem_cfg,
-        plain["solver"],
-        plain["n_times"],
-        ROOT / plain["cache_dir"],
-        False,
-        plain.get("dense_end"),
+    problem = problem_from_config(problem_cfg)
+    truth, truth_from, evaluator = truth_and_evaluator(
+        plain, problem, ROOT / plain["cache_dir"], False
     )
     if truth is None:
         raise SystemExit("this check needs truth.source=grid or file")
+    meta = {"fit": "supervised on the grid truth", "truth": truth_from, "overrides": overrides}
+    if evaluate_only:
+        summary = json.loads((out / "summary.json").read_text())
+    else:
+        summary = {**meta, **fit(problem_cfg, neural, truth, out, meta)}
+    value = NeuralValue.load(out / "value.pt", problem_cfg)
+    per_time = evaluator.per_time(value)
+    summary["recipe"] = "supervised on the grid truth (a capacity check, not a recipe): " + (
+        " ".join(["neural=cartpole_cpu", *overrides]) or "neural=cartpole_cpu"
+    )
+    summary["metrics"] = per_time
+    summary["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
+    evaluator.figure(value, title="cartpole: fit to the truth vs truth").savefig(
+        out / "zero_level_sets.png", dpi=120
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for where, ms in summary["metrics_mean"].items():
+        print(f"{where}: IoU {ms['iou']:.3f}, false-safe {100 * ms['false_safe']:.2f} %, "
+              f"false-unsafe {100 * ms['false_unsafe']:.2f} %, MSE {ms['mse']:.3g}")  # fmt: skip
+
+
+def fit(
+    problem_cfg: dict, neural: NeuralConfig, truth: Any, out: Path, meta: dict
+) -> dict[str, Any]:
+    """Regress the recipe's network on the truth; write ``out/value.pt``."""
     torch.set_num_threads(neural.train.threads or torch.get_num_threads())
     torch.manual_seed(neural.train.seed)
     model = build_network(problem_cfg, neural.model)
@@ -78,14 +105,12 @@ def main(out: Path, overrides: list[str]) -> None:
         opt.step()
     seconds = time.perf_counter() - start
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"fit": "supervised on the grid truth", "truth": truth_from, "overrides": overrides}
     save_network(model, problem_cfg, out / "value.pt", metadata=meta)
-    summary = {**meta, "iterations": n, "train_seconds": seconds, "last_loss": float(loss)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps(summary, indent=2))
+    return {"iterations": n, "train_seconds": seconds, "last_loss": float(loss.detach())}
 
 
 if __name__ == "__main__":
     if len(sys.argv) < 2:
         raise SystemExit(__doc__)
-    main(Path(sys.argv[1]), sys.argv[2:])
+    args = sys.argv[2:]
+    main(Path(sys.argv[1]), [a for a in args if a != "--evaluate"], "--evaluate" in args)
