@@ -63,9 +63,9 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     upper: dict[str, list[int]] = {m: [0, 0] for m in METHODS}
     for name, root in SWEEPS.items():
-        both = all(seeds_of(root, m) is not None for m in METHODS)
-        for method in METHODS:
-            vals = seeds_of(root, method)
+        per_method = {m: seeds_of(root, m) for m in METHODS}  # each episodes.csv read once
+        both = all(v is not None for v in per_method.values())
+        for method, vals in per_method.items():
             if vals is None:
                 continue
             lo, hi = ratio_interval(vals, sac, rng)

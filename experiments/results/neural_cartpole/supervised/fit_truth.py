@@ -67,7 +67,7 @@ def main(out: Path, overrides: list[str], evaluate_only: bool) -> None:
     value = NeuralValue.load(out / "value.pt", problem_cfg)
     per_time = evaluator.per_time(value)
     summary["recipe"] = "supervised on the grid truth (a capacity check, not a recipe): " + (
-        " ".join(["neural=cartpole_cpu", *overrides]) or "neural=cartpole_cpu"
+        " ".join(["neural=cartpole_cpu", *overrides])
     )
     summary["metrics"] = per_time
     summary["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
