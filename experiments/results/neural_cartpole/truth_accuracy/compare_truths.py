@@ -1,0 +1,158 @@
+"""How far the authors' 51^4 grid is from a converged answer, and so how high any correct V
+can score against it.
+
+    python experiments/results/neural_cartpole/truth_accuracy/compare_truths.py [NAME=VALUE.pt ...]
+
+The issue measures the learned value against the authors' grid (``problem=cartpole``: 51^4,
+uniform, velocities +-10). On that grid the target is thinner than a cell (0.2 wide in xdot
+against a 0.4 spacing), and the refinement study (``experiments/results/refinement/``) found
+it misses about a third of the set on the t = -1.6 s slice. A learned V that solved the
+problem exactly would be scored against those errors. Here the authors' grid is compared
+with ``cartpole_resolved`` (the same 51^4 nodes with the velocity axes packed around 0 over
+xdot +-6, thetadot +-8; within 0.97 / 0.92 IoU of the finest grid of the study at -0.8 /
+-1.6 s) over the box the two share. The IoU between them is about the best a learner that
+found the true V could score against the authors' grid there.
+
+Both grids are read from the cache (``experiments/solve_grid.py problem=cartpole`` and
+``problem=cartpole_resolved``, 59 and 34 min on one core). Networks named on the command line
+(their raw V, delta 0) are scored against both grids on the same points.
+
+Points: ``N_STATES`` uniform states of the shared box (seed 0), and every node of the
+authors' grid that lies in it. Output: Markdown on stdout; ``compare_truths.csv`` (every
+metric per points, comparison and time) and ``compare_truths.png`` (IoU per time on the
+nodes) beside this script.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import torch
+
+from deepra.grid.io import load
+from deepra.neural.metrics import sample_states, set_metrics, value_map
+from deepra.neural.value import NeuralValue
+
+HERE = Path(__file__).resolve().parent
+CACHE = Path(__file__).resolve().parents[4] / ".cache" / "deepra"
+AUTHORS = CACHE / "grid-b62fc8a750d7d490.pt"  # problem=cartpole, 10 s, 101 times
+RESOLVED = CACHE / "grid-8bc69a075957349b.pt"  # problem=cartpole_resolved, 10 s, 101 times
+TIMES = (-0.8, -1.6, -2.4, -3.2)
+N_STATES = 200_000
+CHUNK = 200_000
+
+
+def values(value, points: torch.Tensor, t: float) -> torch.Tensor:
+    with torch.no_grad():
+        return torch.cat(
+            [value.value(points[i : i + CHUNK], t).cpu() for i in range(0, len(points), CHUNK)]
+        )
+
+
+def shared_box(a, b) -> tuple[list[float], list[float]]:
+    """The intersection of two grids' boxes (periodic axes: their full period)."""
+    lo = [max(p.lo, q.lo) for p, q in zip(a.grid.axes, b.grid.axes, strict=True)]
+    hi = [min(p.hi, q.hi) for p, q in zip(a.grid.axes, b.grid.axes, strict=True)]
+    return lo, hi
+
+
+def table(title: str, rows: list[tuple[str, list[dict[str, float]]]], counts: str) -> None:
+    print(f"\n### {title}\n")
+    print("| compared | " + " | ".join(f"IoU {t:g}" for t in TIMES) + " | IoU mean "
+          "| false-safe % mean | false-unsafe % mean |")  # fmt: skip
+    print("|---|" + "---|" * (len(TIMES) + 3))
+    print(counts)
+    for name, ms in rows:
+        mean = {k: sum(m[k] for m in ms) / len(ms) for k in ("iou", "false_safe", "false_unsafe")}
+        print(f"| {name} | " + " | ".join(f"{m['iou']:.3f}" for m in ms)
+              + f" | {mean['iou']:.3f} | {100 * mean['false_safe']:.3f} "
+              f"| {100 * mean['false_unsafe']:.3f} |")  # fmt: skip
+    sys.stdout.flush()
+
+
+def main(named: list[tuple[str, Path]]) -> None:
+    for path in (AUTHORS, RESOLVED):
+        if not path.is_file():
+            raise SystemExit(
+                f"{path} is missing: run experiments/solve_grid.py with problem=cartpole "
+                "and problem=cartpole_resolved"
+            )
+    authors, resolved = load(AUTHORS), load(RESOLVED)
+    lo, hi = shared_box(authors, resolved)
+    nodes = authors.grid.states().reshape(-1, authors.grid.ndim).to(torch.float64)
+    inside = ((nodes >= torch.tensor(lo, dtype=nodes.dtype) - 1e-9)
+              & (nodes <= torch.tensor(hi, dtype=nodes.dtype) + 1e-9)).all(dim=1)  # fmt: skip
+    points = {
+        f"{N_STATES:,} uniform states of the shared box": sample_states(lo, hi, N_STATES, 0),
+        f"the {int(inside.sum()):,} nodes of the authors' grid in the shared box": nodes[inside],
+    }
+    print(f"Shared box: lo {[round(v, 3) for v in lo]}, hi {[round(v, 3) for v in hi]} "
+          "(x, theta, xdot, thetadot).\n")  # fmt: skip
+    # how much of the authors' safe set the shared box leaves out (it is cut in the velocities)
+    print("Authors'-grid safe nodes outside the shared box, per time: " + ", ".join(
+        f"{t:g} s: {int(((authors.at_time(t).reshape(-1) >= 0) & ~inside).sum())} of "
+        f"{int((authors.at_time(t).reshape(-1) >= 0).sum())}" for t in TIMES) + ".")  # fmt: skip
+    networks = [(name, NeuralValue.load(path, delta=0.0)) for name, path in named]
+    records: list[dict] = []
+    for where, pts in points.items():
+        ref_a = {t: values(authors, pts, t) for t in TIMES}
+        ref_r = {t: values(resolved, pts, t) for t in TIMES}
+        counts = (
+            "| (safe under authors' / resolved) | "
+            + " | ".join(
+                f"{int((ref_a[t] >= 0).sum())} / {int((ref_r[t] >= 0).sum())}" for t in TIMES
+            )
+            + " | | | |"
+        )
+        rows = [("authors' grid, scored against the resolved grid",
+                 [set_metrics(ref_a[t], ref_r[t]) for t in TIMES])]  # fmt: skip
+        for name, net in networks:
+            v = {t: values(net, pts, t) for t in TIMES}
+            c = value_map(net)
+            for label, ref in (("authors'", ref_a), ("resolved", ref_r)):
+                rows.append((f"{name} against the {label} grid",
+                             [set_metrics(v[t], ref[t], **c) for t in TIMES]))  # fmt: skip
+        table(where, rows, counts)
+        records += [
+            {"points": where, "compared": name, "t": t, **m}
+            for name, ms in rows
+            for t, m in zip(TIMES, ms, strict=True)
+        ]
+        last = rows
+    with (HERE / "compare_truths.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(records[0]))
+        w.writeheader()
+        w.writerows(records)
+    plot(last, where)
+
+
+def plot(rows: list[tuple[str, list[dict[str, float]]]], where: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    colours = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"])
+    for k, (name, ms) in enumerate(rows):
+        if k == 0:
+            style = {"color": "k", "lw": 2.5}
+        elif name.endswith("authors' grid"):  # each network: a colour, dashed against resolved
+            style = {"marker": "o", "color": (colour := next(colours))}
+        else:
+            style = {"marker": "s", "ls": "--", "color": colour}
+        ax.plot([-t for t in TIMES], [m["iou"] for m in ms], label=name, **style)
+    ax.axhline(0.9, color="r", ls=":", label="issue's target (IoU 0.90)")
+    ax.set(xlabel="time to go |t| (s)", ylabel="IoU of {V >= 0}", ylim=(0, 1),
+           title=f"IoU per slice time, on {where}")  # fmt: skip
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(HERE / "compare_truths.png", dpi=120)
+
+
+if __name__ == "__main__":
+    if not all("=" in a for a in sys.argv[1:]):
+        raise SystemExit(__doc__)
+    main([(a.split("=", 1)[0], Path(a.split("=", 1)[1])) for a in sys.argv[1:]])
