@@ -14,8 +14,8 @@ xdot +-6, thetadot +-8; within 0.97 / 0.92 IoU of the finest grid of the study a
 found the true V could score against the authors' grid there.
 
 Both grids are read from the cache (``experiments/solve_grid.py problem=cartpole`` and
-``problem=cartpole_resolved``, 59 and 34 min on one core). Networks named on the command line
-(their raw V, delta 0) are scored against both grids on the same points.
+``problem=cartpole_resolved``; their metadata records 59 and 34 min here). Networks named on
+the command line (their raw V, delta 0) are scored against both grids on the same points.
 
 Points: ``N_STATES`` uniform states of the shared box (seed 0), and every node of the
 authors' grid that lies in it. Output: Markdown on stdout; ``compare_truths.csv`` (every
@@ -134,7 +134,7 @@ def plot(rows: list[tuple[str, list[dict[str, float]]]], where: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig, ax = plt.subplots(figsize=(11, 4.2))
     colours = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"])
     for k, (name, ms) in enumerate(rows):
         if k == 0:
@@ -147,7 +147,7 @@ def plot(rows: list[tuple[str, list[dict[str, float]]]], where: str) -> None:
     ax.axhline(0.9, color="r", ls=":", label="issue's target (IoU 0.90)")
     ax.set(xlabel="time to go |t| (s)", ylabel="IoU of {V >= 0}", ylim=(0, 1),
            title=f"IoU per slice time, on {where}")  # fmt: skip
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     fig.tight_layout()
     fig.savefig(HERE / "compare_truths.png", dpi=120)
 
