@@ -4,8 +4,9 @@
 
 Training and ``fit_truth.py`` measure IoU on 20,000 uniform states. At t = -0.8 s the truth's
 safe set is 0.06 % of the box, about a dozen of those states, so that IoU is mostly sampling
-noise. Here each network (its raw V: a certified file is read with delta 0) is compared with the truth on all 6,765,201 nodes at the four slice
-times (about 4,000 safe nodes at -0.8 s), with ``deepra.neural.metrics.set_metrics``.
+noise. Here each network (its raw V: a certified file is read with delta 0) is compared with
+the truth on all 6,765,201 nodes at the four slice times (about 4,000 safe nodes at -0.8 s),
+with ``deepra.neural.metrics.set_metrics``.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 import torch
 
 from deepra.grid.io import load
-from deepra.neural.metrics import set_metrics, value_map
+from deepra.neural.metrics import mean_over_times, set_metrics, value_map
 from deepra.neural.value import NeuralValue
 
 TRUTH = Path(__file__).resolve().parents[4] / ".cache" / "deepra" / "grid-b62fc8a750d7d490.pt"
@@ -44,7 +45,7 @@ def main(named: list[tuple[str, Path]]) -> None:
                 v = torch.cat([value.value(nodes[i : i + CHUNK], t) for i in
                                range(0, nodes.shape[0], CHUNK)])  # fmt: skip
             ms.append(set_metrics(v.cpu(), ref[t], **c))
-        mean = {k: sum(m[k] for m in ms) / len(ms) for k in ("iou", "false_safe", "false_unsafe")}
+        mean = mean_over_times(dict(zip(TIMES, ms, strict=True)))
         print(f"| {name} | " + " | ".join(f"{m['iou']:.3f}" for m in ms)
               + f" | {mean['iou']:.3f} | {100 * mean['false_safe']:.3f} "
               f"| {100 * mean['false_unsafe']:.3f} |")  # fmt: skip

@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 
 from deepra.grid.io import load
-from deepra.neural.metrics import sample_states, set_metrics, value_map
+from deepra.neural.metrics import mean_over_times, sample_states, set_metrics, value_map
 from deepra.neural.value import NeuralValue
 
 HERE = Path(__file__).resolve().parent
@@ -65,7 +65,7 @@ def table(title: str, rows: list[tuple[str, list[dict[str, float]]]], counts: st
     print("|---|" + "---|" * (len(TIMES) + 3))
     print(counts)
     for name, ms in rows:
-        mean = {k: sum(m[k] for m in ms) / len(ms) for k in ("iou", "false_safe", "false_unsafe")}
+        mean = mean_over_times(dict(zip(TIMES, ms, strict=True)))
         print(f"| {name} | " + " | ".join(f"{m['iou']:.3f}" for m in ms)
               + f" | {mean['iou']:.3f} | {100 * mean['false_safe']:.3f} "
               f"| {100 * mean['false_unsafe']:.3f} |")  # fmt: skip
@@ -91,11 +91,13 @@ def main(named: list[tuple[str, Path]]) -> None:
     print(f"Shared box: lo {[round(v, 3) for v in lo]}, hi {[round(v, 3) for v in hi]} "
           "(x, theta, xdot, thetadot).\n")  # fmt: skip
     # how much of the authors' safe set the shared box leaves out (it is cut in the velocities)
+    safe = {t: authors.at_time(t).reshape(-1) >= 0 for t in TIMES}
     print("Authors'-grid safe nodes outside the shared box, per time: " + ", ".join(
-        f"{t:g} s: {int(((authors.at_time(t).reshape(-1) >= 0) & ~inside).sum())} of "
-        f"{int((authors.at_time(t).reshape(-1) >= 0).sum())}" for t in TIMES) + ".")  # fmt: skip
+        f"{t:g} s: {int((safe[t] & ~inside).sum())} of {int(safe[t].sum())}"
+        for t in TIMES) + ".")  # fmt: skip
     networks = [(name, NeuralValue.load(path, delta=0.0)) for name, path in named]
     records: list[dict] = []
+    tables: dict[str, list[tuple[str, list[dict[str, float]]]]] = {}
     for where, pts in points.items():
         ref_a = {t: values(authors, pts, t) for t in TIMES}
         ref_r = {t: values(resolved, pts, t) for t in TIMES}
@@ -115,17 +117,18 @@ def main(named: list[tuple[str, Path]]) -> None:
                 rows.append((f"{name} against the {label} grid",
                              [set_metrics(v[t], ref[t], **c) for t in TIMES]))  # fmt: skip
         table(where, rows, counts)
+        tables[where] = rows
         records += [
             {"points": where, "compared": name, "t": t, **m}
             for name, ms in rows
             for t, m in zip(TIMES, ms, strict=True)
         ]
-        last = rows
     with (HERE / "compare_truths.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(records[0]))
         w.writeheader()
         w.writerows(records)
-    plot(last, where)
+    where = list(points)[-1]  # the nodes
+    plot(tables[where], where)
 
 
 def plot(rows: list[tuple[str, list[dict[str, float]]]], where: str) -> None:
