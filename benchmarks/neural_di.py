@@ -3,7 +3,7 @@ minutes on CPU and reaches IoU >= 0.95", timed here and not in the test that che
 (``tests/neural/test_train_value.py``), because a wall-clock assertion fails whenever the
 machine is busy.
 
-In one run, the recipe of that test (``neural=cpu``, 6000 iterations of 1000 points, one
+In one run, the recipe of that test (``neural=small``, 6000 iterations of 1000 points, one
 thread, the truth on a 201^2 grid) with its default PDE loss and with ``loss.kind=backup``;
 printed: training seconds, iterations per second, IoU and false-safe share against the grid,
 and each time as a share of the 120 s target. The ratio of the two losses' times is measured
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 120.0
 RECIPE = {
     "problem": "double_integrator",
-    "neural": "cpu",
+    "neural": "small",
     "problem.grid.shape": "[201,201]",
     "solver.compile": "false",
     "solver.device": "cpu",

@@ -38,7 +38,7 @@ filter:
   # slack on the constraint, in V per second. 0.5: no failure in 4,000 adversarial rollouts on
   # the paper's grid (README), but it freezes a learning agent (10 s reward 1.7). 0.2 lets SAC
   # learn (10 s reward ~500 after 30k steps) with 2 unsafe episodes in 40 (2 seeds); 0 had
-  # 5 in 20. experiments/results/sac_margin/. Safety first: 0.5 stays the default.
+  # 5 in 20. experiments/results/archive/sac_margin/. Safety first: 0.5 stays the default.
   margin: 0.5
   margin_band: null             # V0: fade the margin out over 0 <= V <= V0; null: constant
   lookahead_dt: null            # control period (0.01): one-step RK4 check of each action; null: off

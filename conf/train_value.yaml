@@ -1,7 +1,7 @@
 # Train a DeepReach-style neural value function for a reach-avoid problem.
 #
-#   python experiments/train_value.py                                  # cartpole, GPU recipe
-#   python experiments/train_value.py problem=double_integrator neural=cpu
+#   python experiments/train_value.py                                  # cartpole, deepreach_exact (GPU-sized)
+#   python experiments/train_value.py problem=double_integrator neural=small
 #   python experiments/train_value.py neural=deepreach                 # DeepReach as published
 #   python experiments/train_value.py hydra.run.dir=outputs/my_run resume=true
 #
@@ -11,7 +11,7 @@
 defaults:
   - _self_
   - problem: cartpole
-  - neural: gpu
+  - neural: deepreach_exact
 
 # false: a fresh run (refuses a run dir that already holds a checkpoint);
 # true: continue from <run dir>/checkpoint.pt; auto: continue if it exists, else start.

@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import pickle
+import re
 import signal
 import tempfile
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -33,6 +36,55 @@ def atomic_torch_save(payload: Any, path: str | os.PathLike) -> Path:
     return path
 
 
+def load_data(
+    path: str | os.PathLike, what: str, error: type[Exception], mmap: bool = False
+) -> Any:
+    """``torch.load`` with ``weights_only=True``: tensors and plain data only, so that no file
+    can run code when loaded. A file that is not that is an ``error`` naming it and ``what``
+    it should have been, without torch's advice to retry with pickle."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"no {what} at {path}")
+    try:
+        with warnings.catch_warnings():
+            # a plain pickle (not a torch zip) warns about its protocol before it is refused
+            warnings.simplefilter("ignore", UserWarning)
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
+    except pickle.UnpicklingError as e:
+        reason = _unpickler_reason(e)
+        if reason.startswith("Unsupported global"):  # a pickle of objects, i.e. of code
+            raise error(
+                f"{path} is not a readable deepra {what}: it holds objects other than tensors "
+                f"and plain data ({reason}), and deepra loads data only"
+            ) from None
+        raise error(
+            f"{path} is not a readable deepra {what} (truncated or corrupt?): {reason}; "
+            "deepra loads data only"
+        ) from None
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
+        raise error(
+            f"{path} is not a readable deepra {what} (truncated or corrupt?): {_first_line(e)}; "
+            "deepra loads data only"
+        ) from None
+
+
+def _unpickler_reason(e: Exception) -> str:
+    """What torch's weights-only unpickler refused, without its advice (which is to load
+    with ``weights_only=False``, i.e. to run the file's code)."""
+    text = str(e)
+    m = re.search(r"WeightsUnpickler error:\s*(.*?)(?:\. |\.?\n|$)", text, re.S)
+    reason = m.group(1).strip() if m else ""
+    if not reason or "weights_only" in reason:
+        return "objects torch will not load as data"
+    return reason
+
+
+def _first_line(e: Exception) -> str:
+    """The first sentence of torch's error (the rest is advice)."""
+    line = re.split(r"\. |\n", str(e).strip(), maxsplit=1)[0].rstrip(".")
+    return line if line and "weights_only" not in line else type(e).__name__
+
+
 def read_payload(
     path: str | os.PathLike,
     fmt: str,
@@ -41,24 +93,26 @@ def read_payload(
     error: type[Exception],
     mmap: bool = False,
 ) -> dict[str, Any]:
-    """A deepra file's dict payload (tensors and plain data only, ``weights_only``), with its
-    ``format`` and ``format_version`` checked; every problem is an ``error`` naming the file
-    and ``what`` it should have been. ``mmap``: tensors stay backed by the file (read on
-    use, and the pages can be dropped again) instead of being read into memory."""
+    """A deepra file's dict payload (:func:`load_data`), with its ``format`` and
+    ``format_version`` checked; every problem is an ``error`` naming the file and ``what``
+    it should have been. ``mmap``: tensors stay backed by the file (read on use, and the
+    pages can be dropped again) instead of being read into memory."""
     path = Path(path)
-    if not path.is_file():
-        raise error(f"no {what} at {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for a bad file
-        raise error(f"{path} is not a readable {what} (truncated or corrupt?): {e}") from None
+    payload = load_data(path, what, error, mmap)
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         raise error(f"{path} is not a deepra {what}")
+    check_version(payload, path, version, error)
+    return payload
+
+
+def check_version(
+    payload: dict[str, Any], path: Path, version: int, error: type[Exception]
+) -> None:
+    """Refuse a payload of another ``format_version``."""
     if payload.get("format_version") != version:
         raise error(
             f"{path} has format version {payload.get('format_version')}, expected {version}"
         )
-    return payload
 
 
 @contextlib.contextmanager

@@ -49,54 +49,12 @@ SOLVE_GRID_KEYS = frozenset(
     {"problem", "solver", "n_times", "dense_end", "cache_dir", "progress", "figure"}
 )
 
-VALUE_SOURCES = ("grid", "neural")
-
 
 def run_app(run: Any, cfg: Any) -> Any:
     """Inside a ``@hydra.main`` function: ``run(cfg, <Hydra's run dir>, <original cwd>)``."""
     from hydra.core.hydra_config import HydraConfig
 
     return run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
-
-
-def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any, str]:
-    """The value function an app config names in its ``value`` node, and where it came from.
-
-    ``value.source``: ``grid``, the grid solution of ``cfg["problem"]`` (solved or loaded
-    from the cache, :func:`deepra.grid.io.solve_from_config`), evaluated as ``V - value.delta``
-    where ``delta`` is set (a buffer against the grid's own error); ``neural``, the network at
-    ``value.path`` (checked against ``cfg["problem"]``), evaluated as ``V - value.delta``
-    (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
-    """
-    vcfg, pcfg = cfg["value"], cfg["problem"]
-    source, delta = vcfg.get("source"), vcfg.get("delta")
-    if delta is not None and (not isinstance(delta, (int, float)) or isinstance(delta, bool)):
-        raise ValueError(f"value.delta must be a number or null, got {delta!r}")
-    if source == "grid":
-        from deepra.grid.io import solve_from_config
-
-        value, path, cached = solve_from_config(cfg, Path(base_dir))
-        where = f"grid {path} ({'cached' if cached else 'solved now'})"
-        end = value.metadata.get("dense_end")
-        if end:
-            where += (
-                f", its last {end['span']:g} s from {end['artifact']} ({end['n_times']} slices)"
-            )
-        if delta:
-            from deepra.value import ShiftedValue
-
-            value = ShiftedValue(value, float(delta))
-            where += f", filtered on V - {float(delta):g}"
-        return value, where
-    if source == "neural":
-        if not vcfg.get("path"):
-            raise ValueError("value.source=neural needs value.path (a trained network file)")
-        from deepra.neural.value import NeuralValue
-
-        path = resolve_path(vcfg["path"], base_dir)
-        value = NeuralValue.load(path, problem=pcfg, delta=delta)
-        return value, f"neural {path} (delta {value.delta:g})"
-    raise ValueError(f"value.source must be one of {VALUE_SOURCES}, got {source!r}")
 
 
 def original_cwd() -> Path:

@@ -10,9 +10,12 @@ maximises the value, the disturbance minimises it.
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import math
 from collections.abc import Sequence
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import torch
@@ -86,6 +89,13 @@ class ControlAffineDynamics:
 
     state_names: tuple[str, ...] = ()
     periodic_dims: tuple[int, ...] = ()
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> ControlAffineDynamics:
+        # the outermost constructor call, so that to_config can name it for any subclass
+        # without each one recording its own arguments
+        obj = super().__new__(cls)
+        obj._init_args = (args, kwargs)
+        return obj
 
     def __init__(
         self,
@@ -251,6 +261,99 @@ class ControlAffineDynamics:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(self.state_names)})"
+
+    # --- files ------------------------------------------------------------------------
+    def to_config(self) -> dict[str, Any]:
+        """``{"_target_": import path, <constructor arguments>}``: the call that rebuilds this
+        object in any process (:func:`dynamics_from_config`), as saved files record it.
+
+        Only the arguments the object was built with are listed, so defaults stay defaults.
+        """
+        cls = type(self)
+        args, kwargs = getattr(self, "_init_args", ((), {}))
+        try:
+            bound = inspect.signature(cls.__init__).bind(self, *args, **kwargs)
+        except TypeError as e:  # an __init__ that changed its signature after construction
+            raise ValueError(f"cannot record how {cls.__qualname__} was built: {e}") from None
+        out: dict[str, Any] = {"_target_": import_path(cls)}
+        params = inspect.signature(cls.__init__).parameters
+        for name, value in list(bound.arguments.items())[1:]:
+            if params[name].kind is inspect.Parameter.VAR_POSITIONAL:
+                raise ValueError(
+                    f"{cls.__qualname__} takes *{name}: give dynamics keyword parameters so "
+                    "that files can record them"
+                )
+            if params[name].kind is inspect.Parameter.VAR_KEYWORD:
+                out.update({k: _plain_parameter(v, cls, k) for k, v in value.items()})
+            else:
+                out[name] = _plain_parameter(value, cls, name)
+        return out
+
+
+def import_path(cls: type) -> str:
+    """``module.QualifiedName`` of a class, as ``_target_`` names it."""
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def import_class(path: str, base: type | None = None) -> type:
+    """The class at ``path`` (``pkg.module.Class`` or ``pkg.module:Class``), a subclass of
+    ``base`` if given; a ``ValueError`` that names the path otherwise."""
+    if not isinstance(path, str) or not path.strip():
+        raise ValueError(f"_target_ must be an import path such as 'mypkg.MySystem', got {path!r}")
+    if ":" in path:
+        module_name, _, attr = path.partition(":")
+        candidates = [(module_name, attr.split("."))]
+    else:
+        parts = path.split(".")
+        candidates = [(".".join(parts[:i]), parts[i:]) for i in range(len(parts) - 1, 0, -1)]
+    error: Exception | None = None
+    for module_name, attrs in candidates:
+        try:
+            obj: Any = importlib.import_module(module_name)
+        except ModuleNotFoundError as e:
+            # only a missing prefix moves on; a module that fails inside is the user's error
+            if e.name is not None and module_name.startswith(e.name):
+                error = error or e
+                continue
+            raise ValueError(
+                f"cannot import {path!r}: importing {module_name!r} failed: {e}"
+            ) from e
+        except Exception as e:  # noqa: BLE001 - whatever the user's module raises on import
+            raise ValueError(
+                f"cannot import {path!r}: importing {module_name!r} failed: {e}"
+            ) from e
+        try:
+            for a in attrs:
+                obj = getattr(obj, a)
+        except AttributeError:
+            raise ValueError(
+                f"cannot import {path!r}: module {module_name!r} has no {'.'.join(attrs)!r}"
+            ) from None
+        if not isinstance(obj, type) or (base is not None and not issubclass(obj, base)):
+            want = f"a subclass of {base.__name__}" if base is not None else "a class"
+            raise ValueError(f"{path!r} is not {want}, got {obj!r}")
+        return obj
+    raise ValueError(
+        f"cannot import {path!r}: {error} (is the module that defines it on the Python path?)"
+    )
+
+
+def _plain_parameter(value: Any, cls: type, name: str) -> Any:
+    """A constructor argument as YAML/JSON data (tuples and arrays as lists)."""
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Tensor | np.ndarray):
+        return value.tolist()
+    if isinstance(value, Sequence):
+        return [_plain_parameter(v, cls, name) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain_parameter(v, cls, name) for k, v in value.items()}
+    raise ValueError(
+        f"{cls.__qualname__} parameter {name!r} = {value!r} is not plain data (numbers, "
+        "strings, lists): files cannot record it"
+    )
 
 
 class CartPole(ControlAffineDynamics):

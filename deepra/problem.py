@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 import enum
+import inspect
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import torch
 from torch import Tensor
 
-from deepra.dynamics import CartPole, ControlAffineDynamics, DoubleIntegrator
+from deepra.dynamics import (
+    CartPole,
+    ControlAffineDynamics,
+    DoubleIntegrator,
+    import_class,
+    import_path,
+)
 from deepra.sets import Set, set_from_config
 
 
@@ -34,6 +43,9 @@ class ReachAvoidProblem:
     failure: Set
     horizon: float
     mode: Mode = Mode.TUBE
+    # The failure set's boundary (s_F = 0) is failure too: g < 0 there, not g = 0. With
+    # false (the authors' convention) a state exactly on a face counts as safe.
+    failure_closed: bool = False
     config: Mapping[str, Any] | None = None  # the config it was built from, for metadata
 
     def __post_init__(self) -> None:
@@ -43,13 +55,46 @@ class ReachAvoidProblem:
         if self.mode is not Mode.AVOID and self.target is None:
             raise ValueError(f"mode {self.mode.value!r} needs a target set")
 
+    def to_config(self) -> dict[str, Any]:
+        """The problem as plain data, its dynamics named by import path: what files record,
+        and what :func:`problem_from_config` rebuilds it from in any process."""
+        if self.config is not None:
+            # the config as written (its cache keys stay), unless the problem was changed
+            # after it was built (dataclasses.replace keeps the old config)
+            cfg = _plain(dict(self.config))
+            cfg["dynamics"] = canonical_dynamics_config(cfg["dynamics"])
+            if _same_problem(problem_from_config(cfg), self):
+                return cfg
+        cfg = {"dynamics": self.dynamics.to_config()}
+        try:
+            cfg["target"] = None if self.target is None else self.target.to_config()
+            cfg["failure"] = self.failure.to_config()
+        except NotImplementedError:
+            raise ValueError(
+                "the problem's sets cannot be written to a file: give each Set subclass a "
+                "to_config (deepra.sets' boxes, unions, intersections and complements have one)"
+            ) from None
+        cfg["horizon"] = float(self.horizon)
+        cfg["mode"] = self.mode.value
+        if self.failure_closed:  # absent when false, so older configs keep their cache keys
+            cfg["failure_closed"] = True
+        return cfg
+
     def target_function(self, x: Tensor) -> Tensor:
         """``l(x) >= 0`` in the target."""
         return self.target.signed_distance(x)
 
     def safety_function(self, x: Tensor) -> Tensor:
-        """``g(x) < 0`` in the failure set."""
-        return -self.failure.signed_distance(x)
+        """``g(x) < 0`` in the failure set (on its boundary too, if ``failure_closed``)."""
+        g = -self.failure.signed_distance(x)
+        if self.failure_closed:  # one ulp down: g = 0 on a face becomes negative
+            g = torch.nextafter(g, torch.full_like(g, -math.inf))
+        return g
+
+    def scalar_safety(self, s_failure: float) -> float:
+        """``g`` of one state from its failure-set value ``s_F`` (the per-step env path)."""
+        g = -s_failure
+        return math.nextafter(g, -math.inf) if self.failure_closed else g
 
     def terminal_value(self, x: Tensor) -> Tensor:
         """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only."""
@@ -65,28 +110,86 @@ class ReachAvoidProblem:
         return torch.minimum(v, g)
 
 
-DYNAMICS = {"cartpole": CartPole, "double_integrator": DoubleIntegrator}
+# Short names for deepra's own systems (``name: cartpole``); any other class is named by
+# its import path (``_target_: mypkg.systems.MySystem``) and needs no registering.
+DYNAMICS: Mapping[str, type[ControlAffineDynamics]] = MappingProxyType(
+    {"cartpole": CartPole, "double_integrator": DoubleIntegrator}
+)
+
+
+def dynamics_class(cfg: Mapping[str, Any]) -> type[ControlAffineDynamics]:
+    """The class a dynamics node names: ``_target_`` (an import path) or ``name`` (a short
+    name of :data:`DYNAMICS`)."""
+    if "_target_" in cfg and "name" in cfg:
+        raise ValueError("a dynamics node takes '_target_' (an import path) or 'name', not both")
+    if "_target_" in cfg:
+        return import_class(cfg["_target_"], ControlAffineDynamics)
+    name = cfg.get("name")
+    if name not in DYNAMICS:
+        raise ValueError(
+            f"unknown dynamics {name!r}; give '_target_: <module>.<Class>' (a subclass of "
+            f"ControlAffineDynamics) or a name of {sorted(DYNAMICS)}"
+        )
+    return DYNAMICS[name]
 
 
 def dynamics_from_config(cfg: Mapping[str, Any]) -> ControlAffineDynamics:
-    """``{name: cartpole, <constructor arguments>}`` to a dynamics object."""
+    """``{_target_: pkg.module.Class, <constructor arguments>}`` (or ``name: cartpole``) to a
+    dynamics object."""
     cfg = dict(cfg)
-    name = cfg.pop("name", None)
-    if name not in DYNAMICS:
-        raise ValueError(f"unknown dynamics {name!r}; expected one of {sorted(DYNAMICS)}")
-    cls = DYNAMICS[name]
-    import inspect
-
-    params = set(inspect.signature(cls.__init__).parameters) - {"self"}
+    cls = dynamics_class(cfg)
+    label = cfg.pop("_target_", None) or cfg.pop("name", None)
+    cfg.pop("name", None)
+    sig = inspect.signature(cls.__init__)
+    params = set(sig.parameters) - {"self"}
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values())
     unknown = set(cfg) - params
-    if unknown:
+    if unknown and not takes_any:
         raise ValueError(
-            f"unknown key(s) {sorted(unknown)} for dynamics {name!r}; known: {sorted(params)}"
+            f"unknown key(s) {sorted(unknown)} for dynamics {label!r}; known: {sorted(params)}"
         )
     return cls(**{k: (list(v) if isinstance(v, list | tuple) else v) for k, v in cfg.items()})
 
 
-_PROBLEM_KEYS = {"dynamics", "target", "failure", "horizon", "mode"}
+def canonical_dynamics_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """A dynamics node with its class named by import path (``name: cartpole`` resolved)."""
+    cfg = _plain(dict(cfg))
+    cls = dynamics_class(cfg)
+    cfg.pop("name", None)
+    cfg.pop("_target_", None)
+    return {"_target_": import_path(cls), **cfg}
+
+
+def problem_config(problem: ReachAvoidProblem | Mapping[str, Any]) -> dict[str, Any]:
+    """The plain config of a problem, or of a problem config (validated by building it)."""
+    if isinstance(problem, ReachAvoidProblem):
+        return problem.to_config()
+    cfg = _plain(dict(problem))
+    problem_from_config(cfg)
+    return cfg
+
+
+def problem_key(problem_cfg: ReachAvoidProblem | Mapping[str, Any]) -> dict[str, Any]:
+    """The parts of a problem config that define the math (not its label or grid), in one
+    form whichever way the dynamics are named, for comparing problems and hashing them.
+
+    deepra's own systems are keyed by their short name (as cache keys were before
+    ``_target_``, so existing cache entries and files still match); others by import path.
+    """
+    if isinstance(problem_cfg, ReachAvoidProblem):
+        problem_cfg = problem_cfg.to_config()
+    key = {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
+    if isinstance(key.get("dynamics"), Mapping):
+        dyn = canonical_dynamics_config(key["dynamics"])
+        cls = dynamics_class(dyn)
+        short = {v: k for k, v in DYNAMICS.items()}.get(cls)
+        if short is not None:
+            dyn = {"name": short, **{k: v for k, v in dyn.items() if k != "_target_"}}
+        key["dynamics"] = dyn
+    return key
+
+
+_PROBLEM_KEYS = {"dynamics", "target", "failure", "horizon", "mode", "failure_closed"}
 
 
 def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
@@ -127,10 +230,28 @@ def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
             failure=failure,
             horizon=float(cfg["horizon"]),
             mode=mode,
+            failure_closed=_flag(cfg.get("failure_closed", False), "failure_closed"),
             config=_plain(cfg),
         )
     except (ValueError, TypeError) as e:
         raise ValueError(f"{where}: {part}: {e}") from e
+
+
+def _flag(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+def _same_problem(a: ReachAvoidProblem, b: ReachAvoidProblem) -> bool:
+    return (
+        a.dynamics.to_config() == b.dynamics.to_config()
+        and a.target == b.target
+        and a.failure == b.failure
+        and a.horizon == b.horizon
+        and a.mode is b.mode
+        and a.failure_closed == b.failure_closed
+    )
 
 
 def _plain(obj: Any) -> Any:

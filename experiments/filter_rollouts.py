@@ -28,11 +28,12 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, original_cwd, run_app
+from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, run_app
 from deepra.filter import FILTER_KEYS, SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
 from deepra.problem import problem_from_config
+from deepra.sources import load_value
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}

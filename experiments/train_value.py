@@ -1,7 +1,7 @@
 """Train a DeepReach-style neural value function (SIREN, VI-residual loss) for a problem.
 
-    python experiments/train_value.py problem=double_integrator neural=cpu   # ~1 min, CPU
-    python experiments/train_value.py                                        # cartpole, GPU recipe
+    python experiments/train_value.py problem=double_integrator neural=small   # ~1 min, CPU
+    python experiments/train_value.py                                        # cartpole, deepreach_exact (GPU-sized)
     python experiments/train_value.py hydra.run.dir=outputs/run1 resume=true # continue run1
 
 Config: conf/train_value.yaml, conf/neural/*.yaml, conf/problem/*.yaml. Writes into the run
@@ -15,7 +15,6 @@ run dir to continue it exactly.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from collections.abc import Mapping
@@ -26,8 +25,9 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
-from deepra.neural.metrics import mean_over_times, truth_and_evaluator
-from deepra.neural.train import CHECKPOINT, NeuralConfig, Trainer
+from deepra.neural.metrics import truth_and_evaluator
+from deepra.neural.settings import NeuralConfig
+from deepra.neural.trainer import check_resume, finish_run, prepare_run
 from deepra.problem import problem_from_config
 
 TOP_LEVEL_KEYS = {
@@ -42,7 +42,6 @@ TOP_LEVEL_KEYS = {
     "eval",
     "figure",
 }
-RESUME = (False, True, "auto")
 
 
 def run(
@@ -59,30 +58,18 @@ def run(
     plain.pop("hydra", None)
     check_keys(plain, TOP_LEVEL_KEYS, "the train_value config")
     resume = plain["resume"]
-    if resume not in RESUME:
-        raise ValueError(f"resume must be one of {RESUME}, got {resume!r}")
     problem_cfg = plain["problem"]
     problem = problem_from_config(problem_cfg)
     neural = NeuralConfig.from_config(plain["neural"])  # every recipe error before any work
-    output_dir = Path(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
     base_dir = Path(base_dir) if base_dir is not None else original_cwd()
-    checkpoint = output_dir / CHECKPOINT
-    if resume is True and not checkpoint.is_file():
-        raise ValueError(f"resume=true but there is no checkpoint at {checkpoint}")
-    if resume is False and checkpoint.is_file():
-        raise ValueError(
-            f"{output_dir} already holds a checkpoint: pass resume=true to continue it, "
-            "or choose another run dir"
-        )
+    checkpoint = check_resume(output_dir, resume)  # before the truth is solved
 
     name = problem_cfg.get("name", type(problem.dynamics).__name__)
     truth, truth_from, evaluator = truth_and_evaluator(
         plain, problem, resolve_path(plain["cache_dir"], base_dir), neural.train.progress
     )
-    trainer = Trainer(problem_cfg, neural, output_dir, evaluator)
-    if checkpoint.is_file():
-        trainer.resume(checkpoint)
+    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume)
+    if trainer.iteration:
         print(f"[train_value] resuming {checkpoint} at iteration {trainer.iteration}")
     m = neural.model
     print(
@@ -92,33 +79,19 @@ def run(
         f"{neural.sampling.batch_size} points on {trainer.device}; truth: {truth_from}"
     )
     sys.stdout.flush()
-    result = trainer.fit(callback=callback)
-    summary: dict[str, Any] = {
-        "problem": name,
-        "truth": truth_from,
-        **{k: v for k, v in result.items() if k != "metrics"},
-    }
-    if result["interrupted"]:
+    _, summary = finish_run(trainer, name, callback, extra={"truth": truth_from})
+    if summary["interrupted"]:
         print(
-            f"[train_value] stopped by {result['signal']} at iteration {result['iterations']}; "
-            f"checkpoint {result['checkpoint']} (rerun with resume=true to continue)"
+            f"[train_value] stopped by {summary['signal']} at iteration {summary['iterations']}; "
+            f"checkpoint {summary['checkpoint']} (rerun with resume=true to continue)"
         )
-        (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return summary
-
-    value = trainer.value()
-    per_time = evaluator.per_time(value)
-    summary["metrics"] = per_time
-    summary["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
-    png = output_dir / "zero_level_sets.png"
-    fig = evaluator.figure(value, title=f"{name}: learned vs truth")
-    fig.savefig(png, dpi=120)
-    summary["figure"] = str(png.resolve())
-    (output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    per_time = summary["metrics"]
     print(
-        f"[train_value] {result['iterations']} iterations, {result['train_seconds']:.1f} s of "
-        f"training ({result['iterations_per_second']:.1f} it/s, "
-        f"{result['points_per_second']:.3g} points/s, {result['threads']} CPU threads)"
+        f"[train_value] {summary['iterations']} iterations, {summary['train_seconds']:.1f} s of "
+        f"training ({summary['iterations_per_second']:.1f} it/s, "
+        f"{summary['points_per_second']:.3g} points/s, {summary['threads']} CPU threads, "
+        f"{summary['device']})"
     )
     for where, ms in summary["metrics_mean"].items():
         if ms:
@@ -127,8 +100,8 @@ def run(
                 f"false-safe {100 * ms['false_safe']:.2f} %, "
                 f"false-unsafe {100 * ms['false_unsafe']:.2f} % (mean over {len(per_time[where])} times)"
             )
-    print(f"[train_value] value {result['value']}")
-    print(f"[train_value] figure {png}")
+    print(f"[train_value] value {summary['value']}")
+    print(f"[train_value] figure {summary['figure']}")
     return summary
 
 

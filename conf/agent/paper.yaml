@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's SAC (pytorch_sac's defaults, REFERENCE.md): 2x1024 networks, batch 1024,
+# The paper's SAC (pytorch_sac's defaults, docs/reference.md): 2x1024 networks, batch 1024,
 # 200k steps. Pair it with problem=cartpole for the paper's filter.
 defaults:
   - cpu

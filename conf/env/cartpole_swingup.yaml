@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's swing-up environment on the modified cartpole (REFERENCE.md). Masses, pole
+# The paper's swing-up environment on the modified cartpole (docs/reference.md). Masses, pole
 # length, gravity and gear come from the problem config's dynamics node, so the MuJoCo
 # model and the analytic model the filter uses are built from the same numbers.
 env:

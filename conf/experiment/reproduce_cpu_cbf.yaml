@@ -3,7 +3,7 @@
 # the filter of the reach-avoid arms (part 3) so that only the value differs:
 # - cartpole_resolved: the authors' 51^4 nodes with the velocity axes packed around 0 (on the
 #   authors' uniform grid the same filter let 2.5 % of the episodes fail; see
-#   experiments/results/reproduce_cpu100k/cbf_lookahead/);
+#   experiments/results/archive/reproduce_cpu100k/cbf_lookahead/);
 # - the one-step lookahead (filter.lookahead_dt = the 0.01 s control period);
 # - the discrete-time fallback (filter.fallback_candidates): an infeasible QP takes the best
 #   of 21 actions by one RK4 step instead of the bang-bang optimal control.

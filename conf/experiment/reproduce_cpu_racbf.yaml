@@ -19,7 +19,7 @@
 #   0.035 outside the target; on six fixed actors (60 held-out starts each) the buffer took
 #   the worst from 82 to 100 % in target at the same reward. V <= 0.1 (the target's xdot
 #   half-width), so 0.07 and more leave the agent no room and freeze it
-#   (experiments/results/reproduce_cpu100k/value_buffer/).
+#   (experiments/results/archive/reproduce_cpu100k/value_buffer/).
 # - filter.margin_band = 0.01: the margin fades out linearly over 0 <= V - 0.05 <= 0.01. The
 #   constant margin held the state near V - 0.05 = 0.2 / 5 = 0.04, i.e. V >= 0.09 of at most
 #   0.11, everywhere: the agents learned to swing up into a corner at x = 1.1 m and could not

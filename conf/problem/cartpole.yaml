@@ -1,11 +1,11 @@
 # @package _global_
-# The paper's modified cartpole (REFERENCE.md, "The modified cartpole"), as the authors
+# The paper's modified cartpole (docs/reference.md, "The modified cartpole"), as the authors
 # solved it: tube form, 10 s horizon, 51^4 grid, 101 time slices.
 # State z = [x, theta, xdot, thetadot]; theta = 0 is upright, theta = +-pi hanging down.
 problem:
   name: cartpole
   dynamics:
-    name: cartpole
+    _target_: deepra.dynamics.CartPole   # any ControlAffineDynamics subclass, by import path
     cart_mass: 1.0
     pole_mass: 0.1           # point mass at the tip of a massless rod
     pole_length: 1.0

@@ -4,7 +4,7 @@
 problem:
   name: double_integrator
   dynamics:
-    name: double_integrator
+    _target_: deepra.dynamics.DoubleIntegrator
     u_max: 1.0
     disturbance: 0.1
   target:

@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from deepra.agents.sac import Actor, SACConfig
-from deepra.agents.train import build_filter, target_distance
+from deepra.agents.train import ACTOR_FORMAT, ACTOR_VERSION, build_filter, target_distance
+from deepra.checkpoint import check_version, load_data
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.sets import Box
 
@@ -37,6 +38,8 @@ EPISODE_COLUMNS = [
     "min_value",
     "start",
 ]
+# actor.pt as train_agent wrote it before the format tag (the committed reproduce runs)
+LEGACY_ACTOR_KEYS = {"actor", "config"}
 
 
 def load_actor(
@@ -46,16 +49,20 @@ def load_actor(
     action_low: float | np.ndarray = -1.0,
     action_high: float | np.ndarray = 1.0,
 ) -> Actor:
-    """The policy in a ``train_agent`` ``actor.pt`` (its size from the run's own config)."""
+    """The policy in a ``train_agent`` ``actor.pt`` (its size from the run's own config).
+
+    Data only (``weights_only``): a file holding anything else is refused, not run. Files
+    from before the format tag (just ``actor`` and ``config``) still load."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no actor file at {path} (train_agent writes <run dir>/actor.pt)")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many types for a damaged zip
-        raise ValueError(f"{path} is not a readable actor file: {err}") from err
-    if not isinstance(state, Mapping) or not {"actor", "config"} <= set(state):
+    state = load_data(path, "actor file", ValueError)
+    tagged = isinstance(state, Mapping) and state.get("format") == ACTOR_FORMAT
+    legacy = isinstance(state, Mapping) and set(state) == LEGACY_ACTOR_KEYS
+    if not (tagged or legacy) or not {"actor", "config"} <= set(state):
         raise ValueError(f"{path} is not a train_agent actor file (no 'actor' and 'config')")
+    if tagged:
+        check_version(state, path, ACTOR_VERSION, ValueError)
     agent = SACConfig.from_config(state["config"]["agent"])
     actor = Actor(
         obs_dim,

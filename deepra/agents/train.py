@@ -48,14 +48,18 @@ import torch
 from deepra.agents.replay import ReplayBuffer
 from deepra.agents.sac import SAC, SACConfig
 from deepra.checkpoint import atomic_torch_save, read_payload, stop_on_signals
-from deepra.config import SOLVE_GRID_KEYS, check_keys, load_value, problem_config
+from deepra.config import SOLVE_GRID_KEYS, check_keys, problem_config
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import FILTER_KEYS, SafetyFilter, filter_from_config
-from deepra.problem import problem_from_config
+from deepra.problem import canonical_dynamics_config, problem_from_config
 from deepra.sets import Box
+from deepra.sources import load_value
 
 CHECKPOINT_FORMAT = "deepra.sac_checkpoint"
 CHECKPOINT_VERSION = 1
+# actor.pt: the trained actor's weights and the run's config (evaluate.load_actor reads it)
+ACTOR_FORMAT = "deepra.sac_actor"
+ACTOR_VERSION = 1
 
 TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
 METHOD = {"name", "filter"}
@@ -263,7 +267,9 @@ class Trainer:
         self.env = CartpoleSwingupEnv(config=env_cfg)
         env_pcfg = env_cfg["problem"]
         env_pcfg = problem_config(env_pcfg) if isinstance(env_pcfg, str) else dict(env_pcfg)
-        if env_pcfg["dynamics"] != cfg["problem"]["dynamics"]:
+        if canonical_dynamics_config(env_pcfg["dynamics"]) != canonical_dynamics_config(
+            cfg["problem"]["dynamics"]
+        ):
             raise ValueError(
                 "the env's problem (env.problem) and the filter's problem (problem) have "
                 f"different dynamics: {env_pcfg['dynamics']} vs {cfg['problem']['dynamics']}"
@@ -584,7 +590,12 @@ class Trainer:
         (self.output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if done:
             atomic_torch_save(
-                {"actor": self.agent.actor.state_dict(), "config": self.cfg},
+                {
+                    "format": ACTOR_FORMAT,
+                    "format_version": ACTOR_VERSION,
+                    "actor": self.agent.actor.state_dict(),
+                    "config": self.cfg,
+                },
                 self.output_dir / "actor.pt",
             )
         state = (

@@ -315,7 +315,7 @@ class CartpoleSwingupEnv(gym.Env):
         return np.array(obs, dtype=np.float32)
 
     def _info(self, z: tuple[float, float, float, float]) -> dict[str, Any]:
-        g = -self._s_fail(z)
+        g = self.problem.scalar_safety(self._s_fail(z))
         lv = self._l(z) if self._l is not None else -math.inf
         return {
             "z": np.array(z),
@@ -332,7 +332,7 @@ class CartpoleSwingupEnv(gym.Env):
     # --- rendering ----------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
         """An RGB frame from the fixed side camera, target (green) and failure (red) regions
-        drawn in (see :mod:`deepra.envs.video`). Needs a GL backend: MUJOCO_GL=egl or osmesa."""
+        drawn in (see :mod:`deepra.envs.regions`). Needs a GL backend: MUJOCO_GL=egl or osmesa."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
@@ -343,7 +343,7 @@ class CartpoleSwingupEnv(gym.Env):
         if self.draw_regions:
             self._tint_cart(self._renderer.scene)
             if self._regions is None:
-                from deepra.envs.video import Regions
+                from deepra.envs.regions import Regions
 
                 self._regions = Regions.from_env(self)
             self._regions.draw(

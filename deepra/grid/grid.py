@@ -208,6 +208,17 @@ class Grid:
     def to_config(self) -> dict:
         return {"axes": [a.to_config() for a in self.axes]}
 
+    def to_bounds_config(self) -> dict:
+        """The ``problem.grid`` node that :meth:`from_config` reads back to this grid."""
+        return {
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "shape": list(self.shape),
+            "periodic_dims": list(self.periodic_dims),
+            "stretch": [a.stretch for a in self.axes],
+            "centre": [a.centre for a in self.axes],
+        }
+
     def describe(self) -> str:
         parts = []
         for a in self.axes:

@@ -17,6 +17,7 @@ import fcntl
 import hashlib
 import json
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.grid.grid import Axis, Grid
 from deepra.grid.solver import NUMERICS_VERSION, SolverSettings, solve
 from deepra.grid.value import GridValue
-from deepra.problem import _plain, problem_from_config
+from deepra.problem import ReachAvoidProblem, _plain, problem_from_config, problem_key
 
 FORMAT = "deepra.grid_value"
 FORMAT_VERSION = 1
@@ -54,22 +55,20 @@ def output_times(horizon: float, n_times: int) -> list[float]:
 
 
 def config_hash(
-    problem_cfg: Mapping[str, Any], grid: Grid, times: Sequence[float], settings: SolverSettings
+    problem_cfg: ReachAvoidProblem | Mapping[str, Any],
+    grid: Grid,
+    times: Sequence[float],
+    settings: SolverSettings,
 ) -> str:
     """Stable hash of everything that determines the solution."""
     key = {
-        "problem": _problem_key(problem_cfg),
+        "problem": problem_key(problem_cfg),
         "grid": grid.to_config(),
         "times": [round(float(t), 12) for t in times],
         "solver": settings.to_config(),
         "format": FORMAT_VERSION,
     }
     return hashlib.sha256(_canonical(key).encode()).hexdigest()
-
-
-def _problem_key(problem_cfg: Mapping[str, Any]) -> dict:
-    """The parts of a problem config that define the math (not its label or grid)."""
-    return {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
 
 
 def _digest(values: torch.Tensor) -> str:
@@ -81,14 +80,19 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
     """Write ``value`` atomically to ``path``; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    problem_cfg = getattr(value.problem, "config", None) if value.problem is not None else None
+    stored = None
+    if value.problem is not None:
+        try:  # the dynamics by import path and parameters: reloads in any process
+            stored = value.problem.to_config()
+        except ValueError as e:
+            warnings.warn(f"{path}: the problem is not saved with the values ({e})", stacklevel=2)
     payload = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "deepra_version": deepra.__version__,
         # what produced the values: a solver run records the current numerics
         "numerics_version": value.metadata.get("numerics_version", NUMERICS_VERSION),
-        "problem": _problem_key(problem_cfg) if problem_cfg is not None else None,
+        "problem": None if stored is None else {k: v for k, v in stored.items() if k != "name"},
         "grid": value.grid.to_config(),
         "times": value.times.tolist(),
         "metadata": _plain(value.metadata),
@@ -99,7 +103,9 @@ def save(value: GridValue, path: str | os.PathLike) -> Path:
 
 
 def load(
-    path: str | os.PathLike, expect_problem: Mapping[str, Any] | None = None, mmap: bool = False
+    path: str | os.PathLike,
+    expect_problem: ReachAvoidProblem | Mapping[str, Any] | None = None,
+    mmap: bool = False,
 ) -> GridValue:
     """Load an artifact; with ``expect_problem``, refuse one solved for another problem.
     ``mmap=True`` leaves the values backed by the file (for copying them elsewhere)."""
@@ -115,20 +121,33 @@ def load(
         raise ArtifactError(f"{path} is corrupt: its values do not match the stored checksum")
     stored = payload.get("problem")
     if expect_problem is not None:
-        want = _problem_key(expect_problem)
-        if stored != want:
+        want = problem_key(expect_problem)
+        have = _stored_key(stored, path)
+        if have != want:
             diff = sorted(
-                k for k in set(want) | set(stored or {}) if (stored or {}).get(k) != want.get(k)
+                k for k in set(want) | set(have or {}) if (have or {}).get(k) != want.get(k)
             )
             raise ArtifactError(
                 f"{path} was solved for a different problem (differs in: {', '.join(diff)})"
             )
-    problem = problem_from_config(stored) if stored is not None else None
+    try:
+        problem = problem_from_config(stored) if stored is not None else None
+    except ValueError as e:  # e.g. a class that cannot be imported here: name it
+        raise ArtifactError(f"{path}: cannot rebuild its problem: {e}") from None
     meta = dict(payload.get("metadata") or {})
     meta["deepra_version"] = payload.get("deepra_version")
     meta["numerics_version"] = payload.get("numerics_version")
     meta["path"] = str(path)
     return GridValue(grid=grid, times=times, values=values, problem=problem, metadata=meta)
+
+
+def _stored_key(stored: Mapping[str, Any] | None, path: Path) -> dict | None:
+    if stored is None:
+        return None
+    try:
+        return problem_key(stored)
+    except ValueError as e:
+        raise ArtifactError(f"{path}: cannot read its problem: {e}") from None
 
 
 @contextlib.contextmanager
@@ -143,7 +162,7 @@ def _locked(lock_path: Path):
 
 
 def solve_cached(
-    problem_cfg: Mapping[str, Any],
+    problem_cfg: ReachAvoidProblem | Mapping[str, Any],
     grid: Grid,
     times: Sequence[float],
     settings: SolverSettings,
@@ -165,7 +184,11 @@ def solve_cached(
             if cached is not None and cached.metadata["numerics_version"] == NUMERICS_VERSION:
                 return cached, path, True
             path.unlink()  # corrupt, or solved by other numerics: solved again
-        problem = problem_from_config(problem_cfg)
+        problem = (
+            problem_cfg
+            if isinstance(problem_cfg, ReachAvoidProblem)
+            else problem_from_config(problem_cfg)
+        )
         value = solve(problem, grid, times, settings, progress=progress)
         value.metadata["config_hash"] = key
         value.metadata["numerics_version"] = NUMERICS_VERSION

@@ -24,7 +24,13 @@ from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.grid.grid import Grid
 from deepra.neural.loss import derivatives
 from deepra.neural.model import ModelConfig, ValueNetwork, squash
-from deepra.problem import ReachAvoidProblem, _plain, problem_from_config
+from deepra.problem import (
+    ReachAvoidProblem,
+    _plain,
+    canonical_dynamics_config,
+    problem_from_config,
+    problem_key,
+)
 from deepra.value import ValueEvaluation, ValueFunction
 
 FORMAT = "deepra.neural_value"
@@ -33,11 +39,6 @@ FORMAT_VERSION = 1
 
 class CheckpointError(ValueError):
     """A network file is missing, corrupt, or was trained for another problem."""
-
-
-def problem_key(problem_cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """The parts of a problem config that define the math (not its label or grid)."""
-    return {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
 
 
 def config_differences(a: Any, b: Any, prefix: str = "") -> list[str]:
@@ -80,6 +81,14 @@ def build_network(
     return ValueNetwork(problem, model_cfg, lo, hi)
 
 
+def stored_problem(problem_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """A problem config (with its grid node) as network files record it: the dynamics by
+    import path and parameters, so the file reloads in a fresh process."""
+    cfg = _plain(dict(problem_cfg))
+    cfg["dynamics"] = canonical_dynamics_config(cfg["dynamics"])
+    return cfg
+
+
 def _digest(state: Mapping[str, Tensor]) -> str:
     h = hashlib.sha256()
     for k in sorted(state):
@@ -108,7 +117,7 @@ def save_network(
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "deepra_version": deepra.__version__,
-        "problem": _plain(problem_cfg),
+        "problem": stored_problem(problem_cfg),
         "model": model.config.to_config(),
         "dtype": str(model.dtype).removeprefix("torch."),
         "state_dict": state,
@@ -153,10 +162,11 @@ def check_problem(
     where: str,
 ) -> None:
     """Raise a ``CheckpointError`` naming each difference between the two problems."""
-    want = expected.config if isinstance(expected, ReachAvoidProblem) else expected
-    if want is None:
-        raise ValueError("the expected problem carries no config to compare with")
-    diff = config_differences(problem_key(stored), problem_key(want))
+    try:
+        have = problem_key(stored)
+    except ValueError as e:
+        raise CheckpointError(f"{where}: cannot read its problem: {e}") from None
+    diff = config_differences(have, problem_key(expected))
     if diff:
         raise CheckpointError(
             f"{where} was trained for a different problem (stored vs given): " + "; ".join(diff)

@@ -73,7 +73,7 @@ def test_unfiltered_deterministic_episode_is_the_actor_in_the_env(grid_cache, ac
     rows = evaluate(cfg, actor_file, 2, seed=5, deterministic=True)
     assert all(r["interventions"] == 0 and r["fallbacks"] == 0 for r in rows)
 
-    state = torch.load(actor_file, weights_only=False)
+    state = torch.load(actor_file, weights_only=True)
     env = CartpoleSwingupEnv(config=dict(cfg["env"]))
     agent = SAC(5, 1, SACConfig.from_config(state["config"]["agent"]))
     agent.actor.load_state_dict(state["actor"])
@@ -103,7 +103,7 @@ def test_bad_actor_files_and_missing_actor(grid_cache, tmp_path):
         load_actor(tmp_path / "nope.pt", 5, 1)
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a torch file")
-    with pytest.raises(ValueError, match="not a readable actor file"):
+    with pytest.raises(ValueError, match="not a readable deepra actor file"):
         load_actor(bad, 5, 1)
     torch.save({"weights": 1}, bad)
     with pytest.raises(ValueError, match="not a train_agent actor file"):

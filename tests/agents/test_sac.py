@@ -122,13 +122,28 @@ def test_update_trains_critic_actor_and_temperature_and_lags_the_target():
 
 
 def test_actor_loss_does_not_train_the_critics():
+    """The actor's loss must send no gradient into the critics: after one update the critics'
+    ``.grad`` is the critic loss's gradient alone. (The optimiser clears ``.grad`` before each
+    critic step, so a leak would not move the weights; what it corrupts is the critics'
+    gradients, which is what this checks.)"""
     torch.manual_seed(0)
-    cfg = SACConfig(hidden=(8,), batch_size=4, critic_lr=0.0)
+    cfg = SACConfig(hidden=(8,), batch_size=4, critic_lr=0.0)  # lr 0: the critics stay put
     agent = SAC(5, 1, cfg)
-    before = [p.clone() for p in agent.critic.parameters()]
-    agent.update(_batch(4, 0.0, 0.0))
-    for a, b in zip(before, agent.critic.parameters(), strict=True):
-        assert torch.equal(a, b)  # lr 0: only a leak through the actor's loss could move them
+    twin = SAC(5, 1, cfg)
+    twin.load_state_dict(agent.state_dict())
+    b = _batch(4, 0.0, 0.0)
+    torch.manual_seed(5)
+    agent.update(b)  # update 0: the actor steps too (actor_update_every = 1)
+    # the critic loss alone, by hand, with the same draw of a' in the target
+    torch.manual_seed(5)
+    y = twin.target_q(b.reward, b.next_obs, b.terminated)
+    q1, q2 = twin.critic(b.obs, b.action)
+    (torch.nn.functional.mse_loss(q1, y) + torch.nn.functional.mse_loss(q2, y)).backward()
+    for p, want in zip(agent.critic.parameters(), twin.critic.parameters(), strict=True):
+        assert p.grad is not None
+        torch.testing.assert_close(p.grad, want.grad, rtol=1e-6, atol=1e-7)
+    for a, b_ in zip(agent.critic.parameters(), twin.critic.parameters(), strict=True):
+        assert torch.equal(a, b_)  # and lr 0 left the weights where they were
 
 
 def test_act_is_in_the_action_box():

@@ -60,9 +60,12 @@ def test_tiny_run_writes_csv_tensorboard_and_checkpoint(grid_cache, tmp_path):
     assert {"episode/return", "episode/unsafe", "sac/critic_loss", "sac/temperature"} <= tags
     assert {"final_distance/x", "episode/intervention_rate"} <= tags
 
-    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    # data only: the RNG states, buffer and env snapshot are tensors and plain values
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
     assert ckpt["step"] == 300 and ckpt["buffer"]["size"] == 300
     assert (out / "actor.pt").is_file() and (out / "summary.json").is_file()
+    actor = torch.load(out / "actor.pt", weights_only=True)
+    assert actor["format"] == "deepra.sac_actor" and actor["format_version"] == 1
 
 
 class _Recorder:
@@ -201,7 +204,7 @@ def test_resume_refuses_a_changed_config_and_fresh_refuses_an_old_checkpoint(gri
     with pytest.raises(ValueError, match="differs in agent.batch_size"):
         train({**cfg, "resume": True, "agent": {**cfg["agent"], "batch_size": 8}}, tmp_path)
     # a checkpoint written before train.intervention_penalty existed resumes at its default
-    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     del ckpt["config"]["train"]["intervention_penalty"]
     torch.save(ckpt, tmp_path / "checkpoint.pt")
     penalised = {**cfg, "resume": True, "train": {**cfg["train"], "intervention_penalty": 0.1}}
@@ -214,7 +217,7 @@ def test_resume_refuses_a_changed_config_and_fresh_refuses_an_old_checkpoint(gri
     # a truncated checkpoint is named as such, not a traceback from inside torch
     ckpt = tmp_path / "checkpoint.pt"
     ckpt.write_bytes(ckpt.read_bytes()[:1000])
-    with pytest.raises(ValueError, match="not a readable SAC checkpoint"):
+    with pytest.raises(ValueError, match="not a readable deepra SAC checkpoint"):
         train(longer, tmp_path)
 
 
@@ -290,10 +293,10 @@ def test_target_distance_per_coordinate():
 def test_neural_value_hook_filters_with_a_saved_network(grid_cache, tmp_path):
     """``value: neural`` loads ``deepra.neural.value.NeuralValue`` (here an untrained network)."""
     nv = pytest.importorskip("deepra.neural.value")
-    from deepra.config import app_config
+    from deepra.neural import recipe
 
     cfg = tiny_config(grid_cache, "train.total_steps=120")
-    model_cfg = {**app_config("train_value", ["neural=cpu"])["neural"]["model"], "width": 16}
+    model_cfg = recipe("small", model={"width": 16}).model
     net = nv.build_network(cfg["problem"], model_cfg)
     path = nv.NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
     cfg["value"] = {"source": "neural", "path": str(path)}

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import cvxpy as cp
 import numpy as np
 import pytest
 import torch
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from deepra.dynamics import ControlAffineDynamics
@@ -144,17 +145,48 @@ def test_clarabel_reference_solves_the_instance_it_once_cycled_on():
     assert not infeasible.ok and infeasible.status == "infeasible"
 
 
+# Found by a hypothesis sweep: OSQP stops at max_iter here (u_nom's clip sits on the
+# constraint's edge); kept so that the failure branch below runs on every test run.
+OSQP_HITS_MAX_ITER = (
+    np.array([1.906185739160053, -2.319150037645681, -1.7005928567185231]),
+    np.array([0.1, 0.1, 0.0]),
+    0.013687875813168649,
+    np.array([0.0, 0.0, -1.7005928567185231]),
+    np.array([0.1, 0.22107166247126, 0.20559288244152985]),
+)
+
+
 @FAST
+@example(OSQP_HITS_MAX_ITER)
 @given(instances())
 def test_osqp_is_accurate_or_says_it_failed(inst):
     u_nom, a, b, lo, hi = inst
     exact = solve_box_halfspace(u_nom, a, b, lo, hi)
+    # the independent truth: every instance drawn here is feasible, with this minimiser
+    assert exact.ok and exact.status == "optimal"
+    check_feasible(exact.u, a, b, lo, hi)
     osqp = cvxpy_qp(lo, hi, "OSQP").solve(u_nom, a, b)
     if osqp.ok:
         np.testing.assert_allclose(osqp.u, exact.u, atol=1e-4, rtol=0)
         check_feasible(osqp.u, a, b, lo, hi, tol=1e-5)
     else:
-        assert osqp.status  # the filter then falls back and reports this status
+        # A feasible QP, so the one honest failure is running out of iterations (cvxpy's
+        # "user_limit"): never a claim of infeasibility, never an answer with it.
+        assert osqp.u is None
+        assert osqp.status == cp.USER_LIMIT, osqp.status
+
+
+def test_osqp_reports_its_iteration_limit_on_the_kept_instance():
+    u_nom, a, b, lo, hi = OSQP_HITS_MAX_ITER
+    osqp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS).solve(u_nom, a, b)
+    assert not osqp.ok and osqp.status == cp.USER_LIMIT
+    exact = solve_box_halfspace(u_nom, a, b, lo, hi)  # the closed form solves it
+    assert exact.ok
+    np.testing.assert_allclose(exact.u, [0.1, 0.036878758131686507, u_nom[2]], rtol=0, atol=1e-12)
+    # and the interior-point reference agrees with it
+    clarabel = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, b)
+    assert clarabel.ok, clarabel.status
+    np.testing.assert_allclose(clarabel.u, exact.u, atol=1e-6, rtol=0)
 
 
 def test_cvxpy_problem_is_dpp_and_built_once():

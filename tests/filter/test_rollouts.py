@@ -60,13 +60,14 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     filter runs on it (plumbing only; an untrained network is no safety filter)."""
     from reference import load_experiment
 
+    from deepra.neural import recipe
     from deepra.neural.value import NeuralValue, build_network
 
     cfg = app_config(
         "filter_rollouts",
         ["problem=cartpole_demo", "rollouts.n=3", "rollouts.policies=[random]", "progress=false"],
     )
-    model_cfg = {**app_config("train_value", ["neural=cpu"])["neural"]["model"], "width": 16}
+    model_cfg = recipe("small", model={"width": 16}).model
     torch.manual_seed(0)
     net = build_network(cfg["problem"], model_cfg)
     path = NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])

@@ -62,10 +62,24 @@ def test_save_load_round_trip(tmp_path, dtype):
 
 
 def test_load_without_expectation_and_name_is_ignored(tmp_path):
-    path = save(make_value(), tmp_path / "v.pt")
-    load(path)
+    gv = make_value()
+    path = save(gv, tmp_path / "v.pt")
+    x = GRID.states()
+    # no expectation: the artifact loads whole, its problem rebuilt from the stored config
+    plain = load(path)
+    assert torch.equal(plain.values, gv.values) and torch.equal(plain.times, gv.times)
+    assert plain.grid == GRID and plain.metadata["steps"] == 7
+    assert plain.problem is not None
+    assert plain.problem.mode == "tube" and plain.problem.horizon == 0.5
+    torch.testing.assert_close(plain.problem.terminal_value(x), gv.problem.terminal_value(x))
+    # label and grid are not part of the problem's math: another name and grid still load
     renamed = dict(DI, name="another_label", grid={"lo": [0], "hi": [1], "shape": [3]})
-    load(path, expect_problem=renamed)  # label and grid are not part of the problem's math
+    back = load(path, expect_problem=renamed)
+    assert torch.equal(back.values, gv.values) and back.grid == GRID
+    assert back.problem is not None and back.problem.horizon == 0.5
+    # ... while the same renamed config with other math is still refused
+    with pytest.raises(ArtifactError, match=r"differs in: horizon\)$"):
+        load(path, expect_problem=dict(renamed, horizon=1.0))
 
 
 @pytest.mark.parametrize(

@@ -8,14 +8,14 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-from deepra.neural.train import NeuralConfig
+from deepra.neural.settings import NeuralConfig
 from deepra.neural.value import build_network
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
 # A network and run small enough for many iterations per second on one core.
 TINY = [
-    "neural=cpu",
+    "neural=small",
     "neural.model.width=16",
     "neural.model.depth=2",
     "neural.sampling.batch_size=64",

@@ -10,7 +10,7 @@ import pytest
 import torch
 from neural_helpers import neural_config, train_config
 
-from deepra.neural.train import (
+from deepra.neural.trainer import (
     CHECKPOINT,
     NeuralConfig,
     Trainer,

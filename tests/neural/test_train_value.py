@@ -1,6 +1,6 @@
 """experiments/train_value.py and evaluate_value.py end to end, double integrator on CPU.
 
-The training test is the acceptance check of the CPU recipe (conf/neural/cpu.yaml): its fixed
+The training test is the acceptance check of the CPU recipe (conf/neural/small.yaml): its fixed
 budget (6000 iterations of 1000 points, about a minute on an idle core) reaches IoU >= 0.95
 of ``{V >= 0}`` against a fine (201^2) grid solution. Its time against the 2-minute target is
 measured by ``benchmarks/neural_di.py`` (``make bench``), not asserted here: a busy machine
@@ -29,7 +29,7 @@ from deepra.neural.value import CheckpointError, NeuralValue
 ROOT = Path(__file__).resolve().parents[2]
 DI = [
     "problem=double_integrator",
-    "neural=cpu",
+    "neural=small",
     "problem.grid.shape=[201,201]",  # the truth: a fine grid (2-D solves in seconds)
     "solver.compile=false",
     "solver.device=cpu",

@@ -1,0 +1,97 @@
+"""Fresh training states and times for each iteration (:class:`Sampler`)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from deepra.neural.model import ValueNetwork
+from deepra.neural.settings import SamplingConfig
+from deepra.sets import Box
+
+
+class Sampler:
+    """Fresh training states and times from one generator on the training device.
+
+    A batch is: uniform states in the grid bounds; ``near_target_share`` of it uniform in the
+    target box grown by ``near_target_margin`` times its width on each constrained side (a
+    small target, like the cartpole's 3e-6 of the state box, is otherwise never sampled, and
+    a free network then never sees ``V >= 0``); ``near_failure_share`` from a uniform pool,
+    those with ``|g| < near_failure_band`` first.
+    """
+
+    def __init__(
+        self,
+        model: ValueNetwork,
+        lo: list[float],
+        hi: list[float],
+        cfg: SamplingConfig,
+        generator: torch.Generator,
+    ) -> None:
+        self.model, self.cfg, self.gen = model, cfg, generator
+        dev, dt = model.device, model.dtype
+        self.lo = torch.as_tensor(lo, dtype=dt, device=dev)
+        self.span = torch.as_tensor(hi, dtype=dt, device=dev) - self.lo
+        self.problem = model.problem
+        if cfg.near_target_share > 0:
+            self.target_lo, self.target_span = self._target_box(lo, hi)
+
+    def _target_box(self, lo: list[float], hi: list[float]) -> tuple[Tensor, Tensor]:
+        target = self.problem.target
+        if target is None:
+            raise ValueError("sampling near_target_share > 0 needs a target (avoid has none)")
+        if not isinstance(target, Box):
+            raise ValueError(
+                f"sampling near_target_share > 0 needs a box target, got {type(target).__name__}"
+            )
+        periodic = set(self.problem.dynamics.periodic_dims)
+        m = self.cfg.near_target_margin
+        box_lo, box_hi = list(lo), list(hi)
+        for i, (a, b) in enumerate(zip(target.lo, target.hi, strict=True)):
+            if a is None:
+                continue
+            a, b = a - m * (b - a), b + m * (b - a)
+            if i in periodic:  # an arc: sampled as is, wrapped after
+                box_lo[i], box_hi[i] = a, min(b, a + 2 * math.pi)
+            else:
+                box_lo[i], box_hi[i] = max(a, lo[i]), min(b, hi[i])
+        t_lo = torch.as_tensor(box_lo, dtype=self.lo.dtype, device=self.lo.device)
+        return t_lo, torch.as_tensor(box_hi, dtype=self.lo.dtype, device=self.lo.device) - t_lo
+
+    def _rand(self, *shape: int) -> Tensor:
+        return torch.rand(*shape, generator=self.gen, device=self.lo.device, dtype=self.lo.dtype)
+
+    def uniform(self, n: int) -> Tensor:
+        return self.lo + self.span * self._rand(n, self.lo.numel())
+
+    def near_target(self, n: int) -> Tensor:
+        x = self.target_lo + self.target_span * self._rand(n, self.lo.numel())
+        return self.problem.dynamics.wrap(x)
+
+    def near_failure(self, n: int) -> Tensor:
+        """``n`` states from a uniform pool, those within the band first (random order)."""
+        pool = self.uniform(n * self.cfg.near_failure_pool)
+        near = self.problem.safety_function(pool).abs() < self.cfg.near_failure_band
+        keys = self._rand(pool.shape[0]) + (~near).to(pool.dtype)
+        return pool[torch.argsort(keys)[:n]]
+
+    def sample(self, tau_max: float) -> tuple[Tensor, Tensor]:
+        """States ``(N, n)`` and time-to-go ``(N,)``."""
+        c = self.cfg
+        n_target = int(round(c.near_target_share * c.batch_size))
+        n_fail = int(round(c.near_failure_share * c.batch_size))
+        parts = [self.uniform(c.batch_size - n_target - n_fail)]
+        if n_target:
+            parts.append(self.near_target(n_target))
+        if n_fail:
+            parts.append(self.near_failure(n_fail))
+        x = torch.cat(parts)
+        tau = tau_max * self._rand(c.batch_size).pow(c.time_power)
+        # the terminal share is spread over all parts: every k-th sample sits at tau = 0
+        n_term = int(round(c.terminal_share * c.batch_size))
+        if n_term:
+            idx = torch.linspace(0, c.batch_size - 1, n_term, device=x.device).round().long()
+            tau[idx] = 0.0
+        return x, tau

@@ -1,0 +1,493 @@
+"""Training a value network: sampling, curriculum, optimisation, logging, checkpoints.
+
+Every setting comes from the ``neural`` config node (``conf/neural/*.yaml``); each part is a
+frozen dataclass that names unknown and missing keys. One iteration:
+
+1. draw ``batch_size`` fresh states uniformly in the problem's grid bounds (optionally shares
+   around the target box and near the failure boundary, see :class:`Sampler`) and time-to-go
+   ``tau`` uniform in ``[0, tau_max]``, a share exactly at ``tau = 0``;
+   ``tau_max`` is 0 during the pretraining iterations and then widens linearly to the horizon
+   (DeepReach's curriculum);
+2. the VI residual of :mod:`deepra.neural.loss` (and, for ``boundary: loss``, the boundary
+   loss with its adaptive weight; pretraining then uses the boundary loss alone), or with
+   ``loss.kind: backup`` the error to a one-step dynamic-programming target computed from a
+   frozen copy of the network refreshed every ``loss.target_every`` iterations;
+3. one Adam step, learning rate constant or cosine-decayed.
+
+All randomness of a run after initialisation comes from one ``torch.Generator`` on the
+training device; a checkpoint stores it with the model, the optimiser and the loss weight, so
+a resumed run repeats an uninterrupted one exactly (same device, same thread count).
+Checkpoints are written atomically every ``checkpoint_every`` iterations and when SIGINT or
+SIGTERM arrives (the loop finishes its iteration, saves and returns).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from deepra.checkpoint import stop_on_signals
+from deepra.grid.grid import Grid
+from deepra.neural.loss import (
+    AdaptiveWeight,
+    backup_target,
+    derivatives,
+    reduce,
+    residual,
+)
+from deepra.neural.model import ValueNetwork
+from deepra.neural.sampling import Sampler
+from deepra.neural.settings import (
+    RESUMABLE_CHANGES,
+    NeuralConfig,
+    learning_rate,
+    time_range,
+)
+from deepra.neural.value import (
+    CheckpointError,
+    NeuralValue,
+    build_network,
+    check_problem,
+    config_differences,
+    network_from_payload,
+    normalisation_bounds,
+    read_network_file,
+    save_network,
+)
+from deepra.problem import ReachAvoidProblem, _plain
+from deepra.value import ValueFunction
+
+CHECKPOINT = "checkpoint.pt"
+FINAL = "value.pt"
+
+
+class Trainer:
+    """One training run in ``output_dir`` (``checkpoint.pt``, ``value.pt``, ``tensorboard/``).
+
+    ``evaluator`` (e.g. :class:`deepra.neural.metrics.Evaluator`) is called with the current
+    :class:`NeuralValue` for metrics (``.metrics``) and images (``.figure``).
+    """
+
+    def __init__(
+        self,
+        problem_cfg: Mapping[str, Any],
+        cfg: NeuralConfig,
+        output_dir: str | Path,
+        evaluator: Any = None,
+    ) -> None:
+        self.problem_cfg = _plain(dict(problem_cfg))
+        self.cfg = cfg
+        self.output_dir = Path(output_dir)
+        self.evaluator = evaluator
+        run = cfg.train
+        self.device = run.torch_device()
+        torch.manual_seed(run.seed)  # the initial weights
+        model = build_network(self.problem_cfg, cfg.model)
+        self.model = model.to(device=self.device, dtype=getattr(torch, run.dtype))
+        self.problem = self.model.problem
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(run.seed)
+        lo, hi = normalisation_bounds(self.problem_cfg)
+        self.sampler = Sampler(self.model, lo, hi, cfg.sampling, self.generator)
+        self.params = [p for p in self.model.parameters() if p.requires_grad]
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.optim.lr, betas=cfg.optim.betas)
+        self.adaptive = AdaptiveWeight(cfg.loss)
+        self.target: ValueNetwork | None = None  # loss kind backup: the frozen copy
+        self.older: ValueNetwork | None = None  # ... and the one before it (loss.pessimistic)
+        self.iteration = 0
+        self.elapsed = 0.0  # training seconds over all sessions of this run
+        self.last: dict[str, float] = {}
+
+    # --- one iteration --------------------------------------------------------------------
+    def step(self) -> dict[str, Tensor]:
+        cfg, it = self.cfg, self.iteration
+        tau_max = time_range(cfg, self.problem.horizon, it)
+        lr = learning_rate(cfg, it)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        x, tau = self.sampler.sample(tau_max)
+        pretraining = it < cfg.curriculum.pretrain_iterations
+        out: dict[str, Tensor | float] = {"curriculum/tau_max": tau_max, "lr": lr}
+        if cfg.loss.kind == "backup":
+            if self.target is None or it % cfg.loss.target_every == 0:
+                self._refresh_target()
+            y = backup_target(
+                self.problem,
+                self.target,
+                x,
+                tau,
+                cfg.loss.backup_dt,
+                cfg.loss.backup_control,
+                self.older if cfg.loss.pessimistic else None,
+            )
+            loss = reduce(self.model(x, tau) - y, cfg.loss.norm)
+            out["loss/backup"] = loss
+        elif cfg.model.boundary == "loss":
+            at0 = tau == 0
+            if pretraining:  # boundary only: no derivatives needed
+                v0 = self.model(x[at0], tau[at0])
+                loss = bc = reduce(v0 - self.model.terminal(x[at0]), cfg.loss.norm)
+            else:
+                d = derivatives(self.model, x, -tau, create_graph=True)
+                pde = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+                bc = reduce(d.value[at0] - self.model.terminal(x[at0]), cfg.loss.norm)
+                w = self.adaptive.update(it, pde, bc, self.params)
+                loss = pde + w * bc
+                out["loss/pde"] = pde
+            out["loss/boundary"] = bc
+            out["loss/boundary_weight"] = self.adaptive.weight
+        else:
+            d = derivatives(self.model, x, -tau, create_graph=True)
+            loss = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+            out["loss/pde"] = loss
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.optim.grad_clip is not None:
+            out["grad_norm"] = torch.nn.utils.clip_grad_norm_(self.params, cfg.optim.grad_clip)
+        self.optimizer.step()
+        out["loss/total"] = loss.detach()
+        self.iteration += 1
+        return out
+
+    def _refresh_target(self) -> None:
+        if self.target is None:
+            self.target = copy.deepcopy(self.model).requires_grad_(False)
+            # the first older copy is the same network: min(V, V) = V until the next refresh
+            self.older = copy.deepcopy(self.target)
+        else:
+            self.older.load_state_dict(self.target.state_dict())
+        self.target.load_state_dict(self.model.state_dict())
+
+    # --- checkpoints ----------------------------------------------------------------------
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.output_dir / CHECKPOINT
+
+    def training_state(self) -> dict[str, Any]:
+        state = {
+            "iteration": self.iteration,
+            "elapsed": self.elapsed,
+            "neural": self.cfg.to_config(),
+            "optimizer": self.optimizer.state_dict(),
+            "adaptive": self.adaptive.state_dict(),
+            "generator": self.generator.get_state(),
+            "torch_rng": torch.get_rng_state(),
+        }
+        if self.device.type == "cuda":
+            state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        if self.target is not None:
+            state["target"] = self.target.state_dict()
+            state["older_target"] = self.older.state_dict()
+        return state
+
+    def save_checkpoint(self) -> Path:
+        return save_network(
+            self.model,
+            self.problem_cfg,
+            self.checkpoint_path,
+            metadata={"iteration": self.iteration, "kind": "checkpoint"},
+            training=self.training_state(),
+        )
+
+    def resume(self, path: str | Path | None = None) -> None:
+        """Restore model, optimiser, loss weight, RNG states and the iteration from a checkpoint."""
+        path = Path(path or self.checkpoint_path)
+        payload = read_network_file(path)
+        training = payload.get("training")
+        if not isinstance(training, dict):
+            raise CheckpointError(f"{path} holds a final network, not a training checkpoint")
+        check_problem(payload["problem"], self.problem_cfg, str(path))
+        diff = [
+            d
+            for d in config_differences(training["neural"], self.cfg.to_config())
+            if d.split(":")[0] not in RESUMABLE_CHANGES
+        ]
+        if diff:
+            raise ValueError(
+                f"cannot resume from {path}: the neural config differs (checkpoint vs now): "
+                + "; ".join(diff)
+            )
+        model = network_from_payload(payload, path)
+        self.model.load_state_dict(model.state_dict())
+        try:
+            self.optimizer.load_state_dict(training["optimizer"])
+            self.adaptive.load_state_dict(training["adaptive"])
+            self.generator.set_state(training["generator"])
+            torch.set_rng_state(training["torch_rng"])
+            if self.device.type == "cuda" and "cuda_rng" in training:
+                torch.cuda.set_rng_state_all(training["cuda_rng"])
+            self.iteration = int(training["iteration"])
+            self.elapsed = float(training["elapsed"])
+            if "target" in training:
+                self._refresh_target()
+                self.target.load_state_dict(training["target"])
+                # checkpoints from before loss.pessimistic have no older copy: the target
+                self.older.load_state_dict(training.get("older_target", training["target"]))
+        except (KeyError, RuntimeError, ValueError, TypeError) as e:
+            raise CheckpointError(f"{path}: malformed training state: {e!r}") from None
+
+    def value(self) -> NeuralValue:
+        return NeuralValue(self.model, metadata={"iteration": self.iteration})
+
+    # --- the loop -------------------------------------------------------------------------
+    def fit(self, callback: Callable[[Trainer], None] | None = None) -> dict[str, Any]:
+        """Train up to ``train.iterations``; returns a summary (``interrupted`` if a signal
+        stopped it; the checkpoint then holds the state to resume from)."""
+        from tqdm.auto import tqdm
+
+        run = self.cfg.train
+        threads = torch.get_num_threads()
+        if run.threads is not None:  # for this run only; restored below
+            torch.set_num_threads(run.threads)
+        writer = self._writer()
+        flag: dict[str, Any] = {}
+        start_it, start_wall, start_elapsed = self.iteration, time.perf_counter(), self.elapsed
+        bar = tqdm(
+            total=run.iterations,
+            initial=self.iteration,
+            disable=not run.progress,
+            desc="train",
+            dynamic_ncols=True,
+        )
+        try:
+            with stop_on_signals(flag):
+                while self.iteration < run.iterations and not flag.get("stop"):
+                    t0 = time.perf_counter()
+                    scalars = self.step()
+                    it = self.iteration
+                    if it % run.log_every == 0 or it == run.iterations:
+                        # float() waits for the device: only on logging iterations
+                        self.last = {
+                            k: float(torch.as_tensor(v).detach()) for k, v in scalars.items()
+                        }
+                        if writer is not None:
+                            for k, v in self.last.items():
+                                writer.add_scalar(k, v, it)
+                        bar.set_postfix(loss=f"{self.last['loss/total']:.3g}", refresh=False)
+                    self.elapsed += time.perf_counter() - t0  # training time, not evaluation
+                    if run.eval_every and it % run.eval_every == 0 and it < run.iterations:
+                        self._evaluate(writer, it, image=False)
+                    if run.image_every and it % run.image_every == 0 and it < run.iterations:
+                        self._image(writer, it)
+                    if run.checkpoint_every and it % run.checkpoint_every == 0:
+                        self.save_checkpoint()
+                    bar.update(1)
+                    if callback is not None:
+                        callback(self)
+            interrupted = self.iteration < run.iterations
+            self.save_checkpoint()
+            metrics: dict[str, float] = {}
+            if not interrupted:
+                save_network(
+                    self.model,
+                    self.problem_cfg,
+                    self.output_dir / FINAL,
+                    metadata={"iteration": self.iteration, "kind": "final"},
+                )
+                metrics = self._evaluate(writer, self.iteration, image=True)
+        finally:
+            bar.close()
+            if writer is not None:
+                writer.close()
+            used_threads = torch.get_num_threads()
+            torch.set_num_threads(threads)
+        wall = time.perf_counter() - start_wall
+        done = self.iteration - start_it
+        session = self.elapsed - start_elapsed  # rates of this session's iterations only
+        its = done / session if session > 0 and done else 0.0
+        return {
+            "iterations": self.iteration,
+            "iterations_this_session": done,
+            "interrupted": interrupted,
+            "signal": flag.get("signal"),
+            "train_seconds": self.elapsed,
+            "wall_seconds_this_session": wall,
+            "iterations_per_second": its,
+            "points_per_second": its * self.cfg.sampling.batch_size,
+            "device": str(self.device),
+            "threads": used_threads,
+            "last": self.last,
+            "metrics": metrics,
+            "checkpoint": str(self.checkpoint_path.resolve()),
+            "value": None if interrupted else str((self.output_dir / FINAL).resolve()),
+        }
+
+    def _writer(self) -> Any:
+        if not self.cfg.train.tensorboard:
+            return None
+        from torch.utils.tensorboard import SummaryWriter
+
+        # purge_step drops events logged after the checkpoint by an interrupted session
+        return SummaryWriter(
+            str(self.output_dir / "tensorboard"), purge_step=self.iteration or None
+        )
+
+    def _evaluate(self, writer: Any, it: int, image: bool) -> dict[str, float]:
+        if self.evaluator is None:
+            return {}
+        metrics = self.evaluator.metrics(self.value())
+        if writer is not None:
+            for k, v in metrics.items():
+                writer.add_scalar(f"eval/{k}", v, it)
+        if image:
+            self._image(writer, it)
+        return metrics
+
+    def _image(self, writer: Any, it: int) -> None:
+        if self.evaluator is None or writer is None:
+            return
+        from deepra.neural.metrics import figure_to_array
+
+        fig = self.evaluator.figure(self.value(), title=f"iteration {it}")
+        writer.add_image("level_sets", figure_to_array(fig), it, dataformats="HWC")
+
+
+RESUME = (False, True, "auto")
+
+
+def check_resume(output_dir: str | Path, resume: bool | str) -> Path:
+    """The checkpoint path of a run dir, if ``resume`` allows what is there (see
+    :func:`prepare_run`); a ``ValueError`` that says what to do otherwise."""
+    if resume not in RESUME:
+        raise ValueError(f"resume must be one of {RESUME}, got {resume!r}")
+    checkpoint = Path(output_dir) / CHECKPOINT
+    if resume is True and not checkpoint.is_file():
+        raise ValueError(f"resume=true but there is no checkpoint at {checkpoint}")
+    if resume is False and checkpoint.is_file():
+        raise ValueError(
+            f"{output_dir} already holds a checkpoint: pass resume=true to continue it, "
+            "or choose another run dir"
+        )
+    return checkpoint
+
+
+def prepare_run(
+    problem_cfg: Mapping[str, Any],
+    neural: NeuralConfig,
+    output_dir: str | Path,
+    evaluator: Any = None,
+    resume: bool | str = False,
+) -> Trainer:
+    """The :class:`Trainer` of a run in ``output_dir``, resumed from its checkpoint if there.
+
+    ``resume``: ``False`` refuses a directory that holds a checkpoint, ``True`` needs one,
+    ``"auto"`` continues one if it is there.
+    """
+    output_dir = Path(output_dir)
+    checkpoint = check_resume(output_dir, resume)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(problem_cfg, neural, output_dir, evaluator)
+    if checkpoint.is_file():
+        trainer.resume(checkpoint)
+    return trainer
+
+
+def finish_run(
+    trainer: Trainer,
+    name: str | None = None,
+    callback: Callable[[Trainer], None] | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> tuple[NeuralValue | None, dict[str, Any]]:
+    """Train to the end, then write ``value.pt``, ``zero_level_sets.png`` (with an
+    evaluator) and ``summary.json`` (``extra`` entries first). Returns ``(value, summary)``;
+    the value is ``None`` when a signal stopped the run (``summary["interrupted"]``; the
+    checkpoint then holds its state)."""
+    import json
+
+    from deepra.neural.metrics import mean_over_times
+
+    result = trainer.fit(callback=callback)
+    summary: dict[str, Any] = {
+        "problem": name,
+        **dict(extra or {}),
+        **{k: v for k, v in result.items() if k != "metrics"},
+    }
+    value, evaluator = None, trainer.evaluator
+    if not result["interrupted"]:
+        value = trainer.value()
+        if evaluator is not None:
+            per_time = evaluator.per_time(value)
+            summary["metrics"] = per_time
+            summary["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
+            png = trainer.output_dir / "zero_level_sets.png"
+            fig = evaluator.figure(value, title=f"{name or 'value'}: learned vs truth")
+            fig.savefig(png, dpi=120)
+            summary["figure"] = str(png.resolve())
+    (trainer.output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return value, summary
+
+
+def train(
+    problem: ReachAvoidProblem | Mapping[str, Any],
+    recipe: str = "small",
+    *,
+    grid: Grid | Mapping[str, Any] | None = None,
+    output_dir: str | Path | None = None,
+    truth: ValueFunction | None = None,
+    resume: bool | str = False,
+    eval_times: Sequence[float] | None = None,
+    eval_states: int = 20000,
+    figure_dims: Sequence[int | str] = (0, 1),
+    name: str | None = None,
+    **overrides: Any,
+) -> NeuralValue:
+    """Learn ``V`` for ``problem`` with the preset ``recipe`` (:mod:`deepra.neural.recipes`)
+    and ``overrides`` (``model={"width": 32}``, ``**{"train.iterations": 500}``).
+
+    The same trainer as ``make train-value``: a run directory (``output_dir``, default
+    ``outputs/train_value/<name>/<time>``) with checkpoints, TensorBoard, ``value.pt`` and
+    ``summary.json``; with ``truth`` (any :class:`~deepra.value.ValueFunction`, e.g. a
+    :class:`~deepra.grid.GridValue`) the metrics against it at ``eval_times`` (default: four
+    times over the horizon). ``grid`` (a :class:`~deepra.grid.Grid` or its config) bounds
+    the states the network is trained on and scales its input; a problem config may carry it
+    as its ``grid`` node.
+    """
+    import time as _time
+
+    from deepra.neural.metrics import Evaluator
+    from deepra.problem import problem_config, problem_from_config
+
+    if isinstance(problem, ReachAvoidProblem):
+        cfg = problem.to_config()
+    else:
+        cfg = problem_config(problem)
+        grid = cfg.pop("grid", None) if grid is None else grid
+    if grid is None:
+        raise ValueError(
+            "train needs grid= (a deepra.grid.Grid or its config): its bounds are where the "
+            "network is trained and scale its input"
+        )
+    grid_cfg = grid.to_bounds_config() if isinstance(grid, Grid) else _plain(dict(grid))
+    built = problem if isinstance(problem, ReachAvoidProblem) else problem_from_config(cfg)
+    name = name or cfg.pop("name", None) or type(built.dynamics).__name__
+    cfg.pop("name", None)
+    problem_cfg = {**cfg, "grid": grid_cfg}
+    neural = NeuralConfig.from_config({"recipe": recipe, **overrides})
+    if output_dir is None:
+        output_dir = Path("outputs/train_value") / name / _time.strftime("%Y-%m-%d/%H-%M-%S")
+    box = Grid.from_config(grid_cfg, built.dynamics.periodic_dims)
+    h = built.horizon
+    times = [-h * k / 4 for k in (1, 2, 3, 4)] if eval_times is None else list(eval_times)
+    names = built.dynamics.state_names
+    dims = [names.index(d) if isinstance(d, str) else int(d) for d in figure_dims]
+    mid = {i: (box.lo[i] + box.hi[i]) / 2 for i in range(box.ndim) if i not in dims}
+    evaluator = Evaluator(
+        truth, built, box.lo, box.hi, times, eval_states, 12345, dims, mid,
+        [[box.lo[d], box.hi[d]] for d in dims], 101,
+    )  # fmt: skip
+    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume)
+    value, summary = finish_run(trainer, name)
+    if value is None:
+        raise KeyboardInterrupt(
+            f"training stopped by {summary['signal']}; resume it with "
+            f"train(..., output_dir={str(output_dir)!r}, resume=True)"
+        )
+    value.metadata["path"] = summary["value"]
+    value.metadata["summary"] = summary
+    return value

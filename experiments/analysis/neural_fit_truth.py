@@ -1,0 +1,116 @@
+"""A capacity check, not a recipe: fit the CPU recipe's network to the grid truth itself.
+
+The reach-avoid losses (VI residual, one-step backup) learn V from the dynamics alone. Here the
+same network (``neural=backup``'s model, sampler, optimiser and iteration count) is
+regressed on the truth's values at the sampled ``(x, tau)``, with the recipe's norm, over the
+whole horizon from the first iteration. Whatever IoU this reaches bounds what any loss can get
+from this network at this budget; the gap to the recipe's IoU is what the loss loses.
+
+    python -m experiments.analysis.neural_fit_truth OUT [hydra overrides]
+    python -m experiments.analysis.neural_fit_truth OUT --evaluate [overrides]
+
+It writes ``OUT/value.pt`` and ``OUT/summary.json`` with the metrics of train_value's final
+evaluation (the same evaluator: ``eval.states`` uniform states of seed ``eval.seed``, the
+figure's slice, the four slice times), so ``neural_make_table`` lists it beside the recipes
+when OUT is under ``experiments/results/neural_cartpole/supervised/``;
+``--evaluate`` only re-evaluates an existing ``OUT/value.pt``.
+
+With ``neural.model.squash=c`` the labels are ``c tanh(V / c)``: the exact value of the
+squashed problem (deepra.neural.model.squash), same zero level set.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from deepra.config import app_config
+from deepra.neural.loss import reduce
+from deepra.neural.metrics import mean_over_times, truth_and_evaluator
+from deepra.neural.model import squash
+from deepra.neural.sampling import Sampler
+from deepra.neural.settings import NeuralConfig, learning_rate
+from deepra.neural.value import NeuralValue, build_network, normalisation_bounds, save_network
+from deepra.problem import problem_from_config
+from experiments.analysis.common import add_base_dir, parser
+
+
+def main(out: Path, overrides: list[str], evaluate_only: bool, base_dir: Path) -> None:
+    defaults = [d for d in ("problem=cartpole", "neural=backup")
+                if not any(o.startswith(d.split("=")[0] + "=") for o in overrides)]  # fmt: skip
+    plain = app_config("train_value", [*defaults, *overrides])
+    problem_cfg = plain["problem"]
+    neural = NeuralConfig.from_config(plain["neural"])
+    if neural.model.target_scale is not None:
+        raise SystemExit(
+            "target_scale changes the problem's values; the truth has no labels for it"
+        )
+    problem = problem_from_config(problem_cfg)
+    truth, truth_from, evaluator = truth_and_evaluator(
+        plain, problem, base_dir / plain["cache_dir"], False
+    )
+    if truth is None:
+        raise SystemExit("this check needs truth.source=grid or file")
+    meta = {"fit": "supervised on the grid truth", "truth": truth_from, "overrides": overrides}
+    if evaluate_only:
+        summary = json.loads((out / "summary.json").read_text())
+    else:
+        summary = {**meta, **fit(problem_cfg, neural, truth, out, meta)}
+    value = NeuralValue.load(out / "value.pt", problem_cfg)
+    per_time = evaluator.per_time(value)
+    summary["recipe"] = "supervised on the grid truth (a capacity check, not a recipe): " + (
+        " ".join(["neural=backup", *overrides])
+    )
+    summary["metrics"] = per_time
+    summary["metrics_mean"] = {k: mean_over_times(v) for k, v in per_time.items()}
+    evaluator.figure(value, title="cartpole: fit to the truth vs truth").savefig(
+        out / "zero_level_sets.png", dpi=120
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for where, ms in summary["metrics_mean"].items():
+        print(f"{where}: IoU {ms['iou']:.3f}, false-safe {100 * ms['false_safe']:.2f} %, "
+              f"false-unsafe {100 * ms['false_unsafe']:.2f} %, MSE {ms['mse']:.3g}")  # fmt: skip
+
+
+def fit(
+    problem_cfg: dict, neural: NeuralConfig, truth: Any, out: Path, meta: dict
+) -> dict[str, Any]:
+    """Regress the recipe's network on the truth; write ``out/value.pt``."""
+    torch.set_num_threads(neural.train.threads or torch.get_num_threads())
+    torch.manual_seed(neural.train.seed)
+    model = build_network(problem_cfg, neural.model)
+    gen = torch.Generator().manual_seed(neural.train.seed)
+    lo, hi = normalisation_bounds(problem_cfg)
+    sampler = Sampler(model, lo, hi, neural.sampling, gen)
+    opt = torch.optim.Adam(model.parameters(), lr=neural.optim.lr, betas=neural.optim.betas)
+    horizon = model.problem.horizon
+    start, n = time.perf_counter(), neural.train.iterations
+    for it in tqdm(range(n), mininterval=30, desc="fit_truth"):
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(neural, it)
+        x, tau = sampler.sample(horizon)
+        with torch.no_grad():
+            y = squash(truth.value(x.double(), -tau.double()), neural.model.squash).float()
+        loss = reduce(model(x, tau) - y, neural.loss.norm)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    seconds = time.perf_counter() - start
+    out.mkdir(parents=True, exist_ok=True)
+    save_network(model, problem_cfg, out / "value.pt", metadata=meta)
+    return {"iterations": n, "train_seconds": seconds, "last_loss": float(loss.detach())}
+
+
+if __name__ == "__main__":
+    p = parser(__doc__)
+    p.add_argument("out", type=Path, metavar="OUT", help="the results directory written")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train_value.yaml")
+    p.add_argument("--evaluate", action="store_true", help="only re-evaluate OUT/value.pt")
+    add_base_dir(p)
+    a = p.parse_intermixed_args()
+    main(a.out, a.overrides, a.evaluate, a.base_dir)

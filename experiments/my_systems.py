@@ -1,0 +1,34 @@
+"""A user's own system, outside deepra: what ``docs/adding_a_system.md`` walks through.
+
+Nothing here is registered anywhere. Configs name the class by import path
+(``_target_: my_systems.DampedCart``, as in ``conf/problem/damped_cart.yaml``), files record
+it that way, and the apps in ``experiments/`` import it from this folder (their own).
+"""
+
+from __future__ import annotations
+
+from deepra.dynamics import ControlAffineDynamics, xp
+
+
+class DampedCart(ControlAffineDynamics):
+    """A cart on a rail with viscous drag: ``x' = v``, ``v' = -c v + u + d``, ``|u| <= u_max``."""
+
+    state_names = ("x", "v")
+
+    def __init__(self, drag: float = 0.5, u_max: float = 1.0, d_max: float = 0.05) -> None:
+        if drag < 0 or u_max <= 0 or d_max < 0:
+            raise ValueError("DampedCart needs drag >= 0, u_max > 0 and d_max >= 0")
+        super().__init__([-u_max], [u_max], [-d_max], [d_max])
+        self.drag = float(drag)
+
+    def f0(self, x):
+        ns = xp(x)  # torch for batches, numpy for arrays, math for the filter's single state
+        return ns.stack([x[..., 1], -self.drag * x[..., 1]], dim=-1)
+
+    def G(self, x):
+        ns = xp(x)
+        zero, one = ns.zeros_like(x[..., 0]), ns.ones_like(x[..., 0])
+        return ns.stack([zero, one], dim=-1)[..., None]
+
+    def D(self, x):  # the disturbance pushes like the control
+        return self.G(x)
