@@ -62,7 +62,7 @@ def rollout(
 ) -> dict[str, float]:
     """From ``x0`` with the full horizon to go: a nominal policy that pushes right as hard as
     it can (it drives the cart off the rail unless stopped), filtered by ``value`` (none:
-    unfiltered). Outcome: failed, back at base at the deadline, steps the filter changed."""
+    unfiltered). Outcome: failed, at base at the deadline (``l >= 0``), steps changed."""
     dyn = problem.dynamics
     filt = SafetyFilter(dyn, value, alpha=5.0) if value is not None else None
     x = torch.tensor(x0, dtype=torch.float64)
@@ -74,8 +74,13 @@ def rollout(
             u, interventions = list(r.action), interventions + int(r.intervened)
         x = dyn.rk4_step(x, torch.tensor(u, dtype=torch.float64), None, dt)
         failed |= bool(problem.safety_function(x) < 0)
-    reached = bool(problem.target_function(x) >= 0)
-    return {"failed": failed, "reached": reached, "interventions": interventions}
+    final_l = float(problem.target_function(x))  # >= 0: at base at the deadline
+    return {
+        "failed": failed,
+        "at_base": final_l >= 0,
+        "final_l": final_l,
+        "interventions": interventions,
+    }
 
 
 RELOAD = """
@@ -135,7 +140,7 @@ def main(out: Path, iterations: int, n_certify: int, seed: int) -> dict:
     )
 
     # 4. Filter a reckless policy with either value; the filter never asks which it got.
-    start = [-0.5, 0.0]  # at rest, left of base
+    start = [-0.5, 1.0]  # left of base, already moving right at 1 m/s
     rows = {
         "unfiltered": rollout(problem, None, start),
         "grid filter": rollout(problem, truth, start),
@@ -144,7 +149,8 @@ def main(out: Path, iterations: int, n_certify: int, seed: int) -> dict:
     report["filter"] = rows
     for name, r in rows.items():
         print(
-            f"[4 filter] {name:27s} failed {r['failed']!s:5s} back at base {r['reached']!s:5s} "
+            f"[4 filter] {name:27s} failed {r['failed']!s:5s} at base at the deadline "
+            f"{r['at_base']!s:5s} (l = {r['final_l']:+.3f}) "
             f"interventions {r['interventions']}"
         )
 
