@@ -3,7 +3,7 @@
 In one run, on the same states of the cartpole grid value (``problem=cartpole_demo``, solved
 once and cached; ``--problem`` picks another):
 
-- the closed form (``SafetyFilter(solver="closed_form")``) per call; target <= 50 us;
+- the closed form (``FilterSettings(solver="closed_form")``) per call; target <= 50 us;
 - the closed form with the one-step lookahead (``lookahead_dt=0.01``) per call;
 - the same plus the discrete-time fallback (``fallback_candidates=21``) per call, and per
   call that falls back (where it does its work);
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cvxpy as cp
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 
 from deepra.config import app_config
-from deepra.filter import SafetyFilter
+from deepra.filter import FilterSettings, SafetyFilter
 from deepra.grid import Grid
 from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
@@ -88,11 +89,14 @@ def main() -> None:
     states, taus = x[near], taus[near]
     u_noms = rng.uniform(-1, 1, (len(states), 1))
 
-    closed = SafetyFilter(problem.dynamics, value, solver="closed_form")
-    dpp = SafetyFilter(problem.dynamics, value, solver="cvxpy", cvxpy_solver="OSQP")
-    ahead = SafetyFilter(problem.dynamics, value, solver="closed_form", lookahead_dt=0.01)
-    discrete = SafetyFilter(
-        problem.dynamics, value, lookahead_dt=0.01, fallback_candidates=21, solver="closed_form"
+    base = FilterSettings(solver="closed_form")
+    closed = SafetyFilter.from_settings(base, problem.dynamics, value)
+    dpp = SafetyFilter.from_settings(
+        replace(base, solver="cvxpy", cvxpy_solver="OSQP"), problem.dynamics, value
+    )
+    ahead = SafetyFilter.from_settings(replace(base, lookahead_dt=0.01), problem.dynamics, value)
+    discrete = SafetyFilter.from_settings(
+        replace(base, lookahead_dt=0.01, fallback_candidates=21), problem.dynamics, value
     )
     changed = np.mean(
         [closed(s, t, u).intervened for s, t, u in zip(states, taus, u_noms, strict=True)]

@@ -125,7 +125,7 @@ def main() -> None:
         f"train.seed_steps={args.warmup}",
         f"train.total_steps={args.warmup + args.steps}",
         f"train.checkpoint_every={10 * (args.warmup + args.steps)}",
-        "agent=cpu",  # 2x256, batch 256
+        "agent=small",  # 2x256, batch 256
     ]
     cfg_off = app_config("train_agent", ["method=sac", *base])
     cfg_on = app_config("train_agent", ["method=sac_racbf", "problem=cartpole_demo", *base])

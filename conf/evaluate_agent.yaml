@@ -4,12 +4,24 @@
 #   python experiments/evaluate_agent.py evaluate.actor=<run dir>/actor.pt method=sac_racbf \
 #       problem=cartpole_resolved filter.margin=0.2 filter.lookahead_dt=0.01
 #
-# Everything but `evaluate` is train_agent's config (conf/train_agent.yaml): the method, the
-# value function, the filter and the env are taken from it, not from the actor's run; only
-# the network size comes from the actor file.
+# Everything but `evaluate` is train_agent's config (conf/train_agent.yaml), from the same
+# groups: the method, the value function, the filter and the env are taken from them, not
+# from the actor's run; only the network size comes from the actor file.
 defaults:
-  - train_agent
+  - solver: default             # the grid value, as experiments/solve_grid.py
+  - grid_value: default
+  - figure: default
+  - problem: cartpole_demo
+  - env: cartpole_swingup
+  - value_source: grid          # grid | neural (needs value.path)
+  - filter: default             # default | lookahead
+  - train: default              # train.seed, train.threads, train.device (read as in train_agent)
   - _self_
+  - method: sac_racbf
+  - agent: small
+  - override hydra/launcher: local
+
+resume: false                   # as train_agent's (unused here)
 
 evaluate:
   actor: null            # <train_agent run dir>/actor.pt (required)
@@ -23,3 +35,5 @@ hydra:
   sweep:
     dir: multirun/evaluate_agent/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -7,6 +7,8 @@
 # The network file stores the problem it was trained for; `problem=` must name the same
 # problem (the file is refused otherwise, naming the differences).
 defaults:
+  - solver: default      # conf/solver/: the grid truth's solver (shared with solve_grid, so is its cache)
+  - figure: default      # conf/figure/: eval.times defaults to figure.slice_times
   - _self_
   - problem: cartpole
 
@@ -17,14 +19,6 @@ device: cpu              # where the network runs: cpu | cuda | cuda:N | auto
 truth:
   source: grid           # grid: solve on the problem's grid (cached) | file
   path: null             # source=file: a grid-value artifact (deepra.grid.io format)
-solver:                  # as in solve_grid.yaml, so its cache is shared
-  scheme: weno5
-  integrator: rk3
-  dissipation: local
-  cfl: 0.75
-  dtype: float32
-  device: auto
-  compile: true
 n_times: 101
 cache_dir: .cache/deepra
 progress: true
@@ -33,15 +27,6 @@ eval:
   states: 100000         # uniform states in the grid bounds
   seed: 12345
   times: null            # null: figure.slice_times
-
-figure:
-  dims: [x, theta]
-  fixed:
-    xdot: 0.0
-    thetadot: 0.0
-  slice_times: [-0.8, -1.6, -2.4, -3.2]
-  resolution: 201
-  bounds: null
 
 # Scenario-based certification (deepra/neural/certify.py): the level delta such that rollouts of
 # the network's own optimal control from V >= delta are safe and reach the target, with a

@@ -11,22 +11,13 @@
 # the cache exactly as experiments/solve_grid.py does, or a trained network (value.source=neural;
 # starts then come from the network's own safe set V - delta >= 0).
 defaults:
-  - solve_grid
+  - solver: default      # the grid value of `problem`, as experiments/solve_grid.py
+  - grid_value: default
+  - figure: default
+  - problem: cartpole
+  - value_source: grid   # grid | neural (value.path; starts from the network's V - delta >= 0)
+  - filter: sweep        # conf/filter/sweep.yaml: alpha, margin and value_shift as lists
   - _self_
-
-value:                   # the filter's value function (as in train_agent.yaml)
-  source: grid           # grid: the grid solution of `problem` (cached) | neural: a trained network
-  path: null             # neural: the network file
-  delta: null            # neural: filter on V - delta; null: the level stored in the file (grid: filter.value_shift)
-
-filter:
-  alpha: [5.0]           # alpha(V) = k V; a list runs each (the paper: 5)
-  margin: [0.5]          # slack on the constraint a . u >= b + margin, in V per second (see README)
-  margin_band: null       # V0: fade the margin out linearly over 0 <= V <= V0; null: constant
-  lookahead_dt: null     # control period (0.01): check each action with one RK4 step of the model; null: off
-  fallback_candidates: null  # N (needs lookahead_dt): infeasible QP takes the best one-step action of N; null: bang-bang
-  value_shift: [0.0]     # filter on V - delta: keep the state in {V >= delta}
-  solver: closed_form    # the batched closed form (the cvxpy QP agrees to 1e-6, see tests)
 
 rollouts:
   n: 1000                # rollouts per policy
@@ -45,3 +36,5 @@ hydra:
   sweep:
     dir: multirun/filter_rollouts/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
+  job:
+    chdir: false

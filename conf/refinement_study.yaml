@@ -5,6 +5,7 @@
 #   python experiments/refinement_study.py                       # the committed study
 #   python experiments/refinement_study.py 'sizes=[21,31]' horizon=0.8
 defaults:
+  - solver: default      # conf/solver/ (shared with solve_grid)
   - _self_
   - problem@base: cartpole
 
@@ -32,14 +33,6 @@ runs:
 reference: stretched_51x51_71x71       # the finest solve; the others are compared with it
 highlight: [uniform_51, stretched_51x51_51x51, stretched_51x51_71x71]   # drawn in colour
 lattice: 241                               # evaluation points per slice axis
-solver:
-  scheme: weno5
-  integrator: rk3
-  dissipation: local
-  cfl: 0.75
-  dtype: float32
-  device: auto
-  compile: true
 cache_dir: .cache/deepra
 results_dir: experiments/results/refinement
 

@@ -6,42 +6,15 @@
 #
 # Problem files live in conf/problem/. They are written with `# @package _global_` so that
 # one `problem=NAME` choice can also set the output times and the figure of that problem
-# (they override the defaults below; command-line overrides win over both).
+# (they come last in the defaults list, so they override the groups' values; command-line
+# overrides win over both). Every key of this app comes from a group: conf/solver/,
+# conf/grid_value/, conf/figure/ and conf/problem/, shared with the other apps.
 defaults:
+  - solver: default      # conf/solver/: how the PDE is discretised
+  - grid_value: default  # conf/grid_value/: n_times, dense_end, cache_dir, progress
+  - figure: default      # conf/figure/: the slice of the level-set figure
   - _self_
   - problem: cartpole
-
-# How the PDE is discretised: mirrors deepra.grid.solver.SolverSettings.
-solver:
-  scheme: weno5          # upwind1 | eno2 | weno3 | weno5
-  integrator: rk3        # rk1 | rk2 | rk3 (TVD Runge-Kutta)
-  dissipation: local     # local | global (Lax-Friedrichs)
-  cfl: 0.75
-  dtype: float32         # float32 | float64
-  device: auto           # auto (cuda if available) | cpu | cuda | cuda:0 ...
-  compile: true          # torch.compile the time step (falls back to eager if unavailable)
-
-# Output slices, evenly spaced over [-horizon, 0] (t = 0 is the deadline).
-n_times: 101
-# Extra slices over the last `span` seconds, `n_times` of them evenly spaced (null: none):
-# the filter interpolates V and dV/dt in time, and near the deadline 0.1 s is too coarse.
-dense_end: null
-
-# Where solved grids are cached (keyed by a hash of problem, grid, times and solver).
-# A relative path is taken relative to the directory the command was started from.
-cache_dir: .cache/deepra
-
-progress: true           # tqdm progress bar during the solve
-
-figure:
-  dims: [x, theta]       # the two state dims on the axes (names or indices)
-  fixed:                 # values of the other dims on the slice (names or indices)
-    xdot: 0.0
-    thetadot: 0.0
-  slice_times: [-0.8, -1.6, -2.4, -3.2]   # one panel per time, as in the paper's Fig. 2
-  resolution: 201        # evaluation points per plotted axis
-  bounds: null           # [[lo, hi], [lo, hi]] of the plotted dims; null = the grid's extent
-                         # (e.g. [[-1.9, 1.9], [0, 2 * pi]] to centre the hanging-down target)
 
 hydra:
   run:

@@ -9,6 +9,8 @@
 # settings): conf/neural/*.yaml. The problem files are `# @package _global_` and may set
 # n_times and figure (used here for the grid truth and the level-set slices).
 defaults:
+  - solver: default      # conf/solver/: the grid truth's solver (shared with solve_grid, so is its cache)
+  - figure: default      # conf/figure/: the slice of the level-set images
   - _self_
   - problem: cartpole
   - neural: deepreach_exact
@@ -22,15 +24,7 @@ truth:
   source: grid           # grid: solve on the problem's grid (cached) | file | none
   path: null             # source=file: a grid-value artifact (deepra.grid.io format)
 
-# Grid solver settings for source=grid (as in solve_grid.yaml, so its cache is shared).
-solver:
-  scheme: weno5
-  integrator: rk3
-  dissipation: local
-  cfl: 0.75
-  dtype: float32
-  device: auto
-  compile: true
+# The grid truth's output times and cache (as solve_grid's, so the cache is shared).
 n_times: 101
 cache_dir: .cache/deepra # relative to the directory the command was started from
 
@@ -39,14 +33,8 @@ eval:
   seed: 12345            # their own generator: evaluating never touches the training stream
   times: null            # metric times; null: figure.slice_times
 
-figure:                  # the slice of the level-set images (as in solve_grid.yaml)
-  dims: [x, theta]
-  fixed:
-    xdot: 0.0
-    thetadot: 0.0
-  slice_times: [-0.8, -1.6, -2.4, -3.2]
-  resolution: 101
-  bounds: null           # null: the grid's extent of the two dims
+figure:
+  resolution: 101        # of conf/figure/default.yaml, coarser for the images during training
 
 hydra:
   run:

@@ -1,6 +1,6 @@
 """Independent reference solves with hj_reachability (the ``test`` extra: jax + hj-reachability).
 
-The systems here are written again in JAX from REFERENCE.md's equations, not wrapped from
+The systems here are written again in JAX from docs/reference.md's equations, not wrapped from
 ``deepra.dynamics``, so a cross-check compares two implementations of the same math. The
 tests and ``benchmarks/grid_solver.py`` both use them.
 """
@@ -44,7 +44,7 @@ class HJDoubleIntegrator(hj.ControlAndDisturbanceAffineDynamics):
 
 
 class HJCartPole(hj.ControlAndDisturbanceAffineDynamics):
-    """REFERENCE.md's tip-mass cartpole, ``u in [-1, 1]``, additive box disturbance."""
+    """docs/reference.md's tip-mass cartpole, ``u in [-1, 1]``, additive box disturbance."""
 
     def __init__(
         self,

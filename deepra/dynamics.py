@@ -4,7 +4,7 @@ A subclass writes ``f0``, ``G`` and ``D``; everything the solvers and the filter
 (Hamiltonian, optimal control and disturbance, Lax-Friedrichs bounds) is derived here once
 from the affine structure and the box input sets, batched over leading dimensions.
 
-Sign convention (REFERENCE.md): ``H(x, p) = max_u min_d p . f(x, u, d)``; the control
+Sign convention (docs/reference.md): ``H(x, p) = max_u min_d p . f(x, u, d)``; the control
 maximises the value, the disturbance minimises it.
 """
 

@@ -24,7 +24,7 @@ from deepra.sets import Set, set_from_config
 
 
 class Mode(str, enum.Enum):
-    """Which variational inequality is solved (REFERENCE.md).
+    """Which variational inequality is solved (docs/reference.md).
 
     - ``tube``: reach the target *by* t = 0 while avoiding F (the authors' code; default).
     - ``set``: be in the target *at* t = 0 while avoiding F (paper eq. 4).

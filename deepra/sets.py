@@ -1,7 +1,7 @@
 """Sets as signed-distance-like functions: ``s(x) >= 0`` inside, ``< 0`` outside.
 
 A target is used as ``l = s_T`` (``l >= 0`` in the target) and a failure set ``F`` as
-``g = -s_F`` (``g < 0`` in the failure set), following REFERENCE.md. Boxes may constrain
+``g = -s_F`` (``g < 0`` in the failure set), following docs/reference.md. Boxes may constrain
 only some coordinates; a periodic coordinate's interval lives on the circle, so an interval
 around ``pi`` (hanging down) is one connected arc.
 """

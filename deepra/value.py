@@ -26,7 +26,7 @@ class ValueEvaluation:
 class ValueFunction(abc.ABC):
     """``V(x, t)`` on ``t in [-horizon, 0]``, batched over leading dimensions of ``x``.
 
-    Time conventions (REFERENCE.md): ``t = 0`` is the deadline, time-to-go ``tau = -t``.
+    Time conventions (docs/reference.md): ``t = 0`` is the deadline, time-to-go ``tau = -t``.
     For ``t < -horizon`` implementations return the frozen ``V(x, -horizon)`` with
     ``dV/dt = 0``.
     """

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import torch
 
+# my_systems lives beside this script: on the path of every script run from experiments/
+from my_systems import DampedCart
+
 from deepra.filter import SafetyFilter
 from deepra.grid import Grid, SolverSettings, solve
 from deepra.grid.io import save
@@ -39,8 +42,6 @@ from deepra.sets import Box
 from deepra.value import ShiftedValue, ValueFunction
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))  # my_systems lives beside this script (Hydra apps get it so too)
-from my_systems import DampedCart  # noqa: E402
 
 
 def build_problem() -> tuple[ReachAvoidProblem, Grid]:

@@ -4,11 +4,14 @@
     python experiments/demo.py demo.episodes=50 demo.policy=bang_bang
     python experiments/demo.py cache_dir=/tmp/fresh_cache         # time the uncached solve
 
-Loads (or solves, then caches) the coarse demo value (``cartpole_demo``: 25^4, 3.2 s), plots
-its zero level sets, then runs a nominal policy on the MuJoCo cartpole for 15 s episodes that
-start at base, once behind the safety filter (``SafetyFilterWrapper``) and once without it,
-on the same starts and the same nominal actions. Beyond the value's horizon the filter uses
-the frozen ``V(x, -3.2 s)``, driven by the env's ``time_to_go``.
+Loads (or solves, then caches) the demo value (conf/demo.yaml's grid on ``cartpole_demo``),
+plots its zero level sets, then runs a nominal policy on the MuJoCo cartpole for 15 s
+episodes that start at base, once behind the safety filter (``SafetyFilterWrapper``) and once
+without it, on the same starts. The default policy is a small trained SAC actor
+(``demo.actor``, ``weights/demo_actor.pt``; ``demo.policy=actor``) that learned to swing the
+pole up behind a reach-avoid filter and leans on it to come back to base before the deadline;
+the scripted policies of ``deepra/filter/rollouts.py`` are there too. Beyond the value's
+horizon the filter uses the frozen ``V(x, -horizon)``, driven by the env's ``time_to_go``.
 
 Writes into the Hydra run dir (``outputs/demo/<date>/<time>/``): ``demo.csv`` and
 ``demo.md`` (the printed table, one row per arm), ``episodes.csv`` (one row per episode),
@@ -19,12 +22,13 @@ prompts.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,16 +38,35 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, problem_config, run_app
+from deepra.agents.evaluate import load_actor
+from deepra.agents.sac import Actor
+from deepra.config import (
+    SOLVE_GRID_KEYS,
+    check_keys,
+    original_cwd,
+    problem_config,
+    resolve_path,
+    run_app,
+)
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import FILTER_KEYS, SafetyFilterWrapper, filter_from_config
+from deepra.filter import FilterSettings, SafetyFilter, SafetyFilterWrapper
 from deepra.filter.rollouts import POLICIES, make_policy
 from deepra.grid.io import solve_from_config
-from deepra.problem import ReachAvoidProblem, problem_from_config
+from deepra.problem import ReachAvoidProblem, canonical_dynamics_config, problem_from_config
 
 TOP = SOLVE_GRID_KEYS | {"env", "filter", "demo"}
-FILTER = FILTER_KEYS
-DEMO = {"episodes", "policy", "seed", "threads", "plot_value", "gif"}
+DEMO = {
+    "episodes",
+    "policy",
+    "actor",
+    "deterministic",
+    "upright",
+    "seed",
+    "threads",
+    "plot_value",
+    "gif",
+}
+ACTOR = "actor"  # demo.policy: the trained actor at demo.actor
 GIF = {"enabled", "every", "width", "height"}
 FIGURE = {"dims", "fixed", "slice_times", "resolution", "bounds"}
 ARMS = ("filtered", "unfiltered")
@@ -55,6 +78,9 @@ EPISODE_COLUMNS = [
     "steps",
     "unsafe",
     "first_unsafe_s",
+    "swung_up",
+    "first_upright_s",
+    "max_height",
     "in_target_end",
     "reward_first_10s",
     "reward",
@@ -66,6 +92,7 @@ TABLE_COLUMNS = [
     "arm",
     "episodes",
     "unsafe_pct",
+    "swung_up_pct",
     "target_end_pct",
     "reward_first_10s",
     "reward",
@@ -76,7 +103,8 @@ TABLE_HEAD = [
     "arm",
     "episodes",
     "unsafe",
-    "ends in target",
+    "swings up",
+    "back at base",
     "reward, first 10 s",
     "episode reward",
     "interventions",
@@ -90,27 +118,59 @@ def _log(msg: str) -> None:
 
 
 # --- episodes -------------------------------------------------------------------------------
+Policy = Callable[[np.ndarray, dict[str, Any], int], np.ndarray]
+
+
+def episode_policy(
+    name: str, problem: ReachAvoidProblem, seed: int, actor: Actor | None, deterministic: bool
+) -> Policy:
+    """The nominal policy of one episode, ``policy(obs, info, k) -> u``: the trained actor on
+    the env's observation (its sampling seeded with ``seed``), or a scripted policy of
+    ``deepra/filter/rollouts.py`` on the state ``info["z"]`` (seeded the same way)."""
+    if name == ACTOR:
+        if actor is None:
+            raise ValueError("demo.policy=actor needs an actor (demo.actor)")
+        gen = torch.Generator().manual_seed(int(seed))
+
+        def act(obs: np.ndarray, info: dict[str, Any], k: int) -> np.ndarray:
+            with torch.no_grad():
+                o = torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0)
+                if deterministic:
+                    u = actor.sample(o, deterministic=True)[0]
+                else:  # the actor's own sampling, on this episode's generator
+                    mu, log_std = actor(o)
+                    z = mu + log_std.exp() * torch.randn(mu.shape, generator=gen)
+                    u = actor.scale * torch.tanh(z) + actor.bias
+            return u[0].numpy().astype(np.float64)
+
+        return act
+    scripted = make_policy(name, problem, np.random.default_rng(seed))
+    return lambda obs, info, k: scripted(np.asarray(info["z"])[None], k)[0]
+
+
 def run_episode(
     env: SafetyFilterWrapper,
-    problem: ReachAvoidProblem,
-    policy_name: str,
+    policy: Policy,
     seed: int,
+    upright: float,
     every: int = 0,
 ) -> tuple[dict[str, Any], list[np.ndarray]]:
     """One episode from a seeded start at base; with ``every > 0`` every ``every``-th frame
-    (and the first) is rendered. Returns the episode's row and the frames."""
-    policy = make_policy(policy_name, problem, np.random.default_rng(seed))
-    _, info = env.reset(seed=seed)
+    (and the first) is rendered. The pole counts as swung up once ``cos(theta) >= upright``
+    (theta = 0 upright). Returns the episode's row and the frames."""
+    obs, info = env.reset(seed=seed)
     base = env.unwrapped
     frames = [env.render()] if every else []
     unsafe, first_unsafe = bool(info["unsafe"]), 0.0 if info["unsafe"] else math.nan
+    height = math.cos(float(base.state[1]))
+    first_upright = 0.0 if height >= upright else math.nan
     reward = 0.0
     interventions = fallbacks = 0
     min_value = math.inf
     steps = 0
     for k in range(base.episode_steps):
-        u_nom = policy(np.asarray(info["z"])[None], k)[0]
-        _, r, terminated, truncated, info = env.step(u_nom)
+        u_nom = policy(obs, info, k)
+        obs, r, terminated, truncated, info = env.step(u_nom)
         steps += 1
         reward += float(r)
         f = info["filter"]
@@ -119,6 +179,10 @@ def run_episode(
         min_value = min(min_value, float(f["value"]))
         if info["unsafe"] and not unsafe:
             unsafe, first_unsafe = True, steps * base.dt
+        h = math.cos(float(base.state[1]))
+        height = max(height, h)
+        if h >= upright and math.isnan(first_upright):
+            first_upright = steps * base.dt
         if every and steps % every == 0:
             frames.append(env.render())
         if terminated or truncated:
@@ -128,6 +192,9 @@ def run_episode(
         steps=steps,
         unsafe=unsafe,
         first_unsafe_s=first_unsafe,
+        swung_up=not math.isnan(first_upright),
+        first_upright_s=first_upright,
+        max_height=height,
         in_target_end=bool(info["in_target"]),
         reward_first_10s=float(info["reward_first_10s"]),
         reward=reward,
@@ -145,6 +212,7 @@ def summarise(arm: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         arm=arm,
         episodes=n,
         unsafe_pct=100.0 * sum(r["unsafe"] for r in rows) / n,
+        swung_up_pct=100.0 * sum(r["swung_up"] for r in rows) / n,
         target_end_pct=100.0 * sum(r["in_target_end"] for r in rows) / n,
         reward_first_10s=float(np.mean([r["reward_first_10s"] for r in rows])),
         reward=float(np.mean([r["reward"] for r in rows])),
@@ -160,6 +228,7 @@ def markdown_table(table: list[dict[str, Any]]) -> str:
             t["arm"],
             str(t["episodes"]),
             f"{t['unsafe_pct']:.0f} %",
+            f"{t['swung_up_pct']:.0f} %",
             f"{t['target_end_pct']:.0f} %",
             f"{t['reward_first_10s']:.1f}",
             f"{t['reward']:.1f}",
@@ -200,13 +269,17 @@ def run(
     plain.pop("hydra", None)
     check_keys(plain, TOP, "the demo config")
     fcfg, dcfg = dict(plain["filter"]), dict(plain["demo"])
-    check_keys(fcfg, FILTER, "filter")
+    settings = FilterSettings.from_config(fcfg)  # every filter error before the solve
     check_keys(dcfg, DEMO, "demo")
     gcfg = dict(dcfg["gif"])
     check_keys(gcfg, GIF, "demo.gif")
     check_keys(plain["figure"], FIGURE, "figure")
-    if dcfg["policy"] not in POLICIES:
-        raise ValueError(f"demo.policy: unknown {dcfg['policy']!r}; known: {list(POLICIES)}")
+    policy_name = dcfg["policy"]
+    if policy_name != ACTOR and policy_name not in POLICIES:
+        raise ValueError(f"demo.policy: unknown {policy_name!r}; known: {[ACTOR, *POLICIES]}")
+    upright = float(dcfg["upright"])
+    if not -1.0 <= upright <= 1.0:
+        raise ValueError(f"demo.upright is a cos(theta) level in [-1, 1], got {upright}")
     n = int(dcfg["episodes"])
     if n < 1:
         raise ValueError(f"demo.episodes must be >= 1, got {n}")
@@ -216,6 +289,9 @@ def run(
     progress = bool(plain["progress"])
 
     base_dir = Path(base_dir) if base_dir is not None else original_cwd()
+    actor_path = resolve_path(dcfg["actor"], base_dir) if policy_name == ACTOR else None
+    if actor_path is not None and not actor_path.is_file():  # before the solve, not after
+        raise FileNotFoundError(f"demo.actor: no actor file at {actor_path}")
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     pcfg = plain["problem"]
@@ -239,17 +315,34 @@ def run(
     env_cfg = dict(plain["env"])
     env_pcfg = env_cfg["problem"]
     env_pcfg = problem_config(env_pcfg) if isinstance(env_pcfg, str) else dict(env_pcfg)
-    if env_pcfg["dynamics"] != pcfg["dynamics"]:
+    if canonical_dynamics_config(env_pcfg["dynamics"]) != canonical_dynamics_config(
+        pcfg["dynamics"]
+    ):
         raise ValueError(
             "the env's problem (env.problem) and the filter's problem (problem) have "
             f"different dynamics: {env_pcfg['dynamics']} vs {pcfg['dynamics']}"
         )
-    filt = filter_from_config(problem.dynamics, value, fcfg)
+    filt = SafetyFilter.from_settings(settings, problem.dynamics, value)
+    plain_qp = dataclasses.replace(settings, lookahead_dt=None, fallback_candidates=None)
+    report = SafetyFilter.from_settings(plain_qp, problem.dynamics, value)
     probe = CartpoleSwingupEnv(env_cfg)
     horizon_s, episode_s = value.horizon, probe.episode_steps * probe.dt
+    actor, policy_desc = None, repr(policy_name)
+    if actor_path is not None:
+        space = probe.action_space
+        actor = load_actor(
+            actor_path, probe.observation_space.shape[0], space.shape[0], space.low, space.high
+        )
+        how_act = "mean action" if dcfg["deterministic"] else "sampled actions"
+        policy_desc = f"the trained actor {dcfg['actor']} ({how_act})"
+    probe.close()
+
+    def policy_of(seed: int) -> Policy:
+        return episode_policy(policy_name, problem, seed, actor, bool(dcfg["deterministic"]))
+
     _log(
         f"{n} episodes per arm of {episode_s:g} s from base ({env_cfg['start']}), nominal "
-        f"policy {dcfg['policy']!r}; filter alpha {fcfg['alpha']:g}, margin {fcfg['margin']:g}"
+        f"policy {policy_desc}; filter alpha {fcfg['alpha']:g}, margin {fcfg['margin']:g}"
         + (
             f"; beyond {horizon_s:g} s to go it uses the frozen V(x, -{horizon_s:g} s)"
             if episode_s > horizon_s
@@ -262,10 +355,15 @@ def run(
     arm_s: dict[str, float] = {}
     for arm in ARMS:
         t0 = time.perf_counter()
-        env = SafetyFilterWrapper(CartpoleSwingupEnv(env_cfg), filt, enabled=arm == "filtered")
+        # unfiltered, the wrapper only reports V: no need for the lookahead's extra work
+        env = SafetyFilterWrapper(
+            CartpoleSwingupEnv(env_cfg),
+            filt if arm == "filtered" else report,
+            enabled=arm == "filtered",
+        )
         rows = []
         for i in tqdm(range(n), desc=arm, disable=not progress, leave=False):
-            row, _ = run_episode(env, problem, dcfg["policy"], seed0 + i)
+            row, _ = run_episode(env, policy_of(seed0 + i), seed0 + i, upright)
             rows.append({"arm": arm, "episode": i, **row})
         env.close()
         arm_s[arm] = time.perf_counter() - t0
@@ -280,21 +378,34 @@ def run(
     print()
     print(md)
     _log(
-        "unsafe: episodes that entered the failure set at any step; ends in target: in the "
-        "target at the deadline; interventions: steps where the filter changed the action; "
-        "fallbacks: steps where its QP was infeasible and the value's optimal control was used"
+        "unsafe: episodes that entered the failure set at any step; swings up: the pole got "
+        f"to cos(theta) >= {upright:g} (theta = 0 upright); back at base: in the target at "
+        "the deadline; interventions: steps where the filter changed the action; "
+        "fallbacks: steps where its QP was infeasible and it fell back (filter.fallback_candidates: "
+        "the best one-step action of N; null: the value's optimal control)"
     )
     _log(f"episodes took {arm_s['filtered']:.1f} s (filtered), {arm_s['unfiltered']:.1f} s")
 
-    # 4. A GIF of one filtered episode, replayed (the same seed gives the same episode).
-    gif, gif_episode, gif_note = None, None, "disabled"
+    # 4. A GIF of one filtered episode, replayed (the same seed gives the same episode): the
+    #    first that swings up and is back at base at the deadline, if any.
+    gif, gif_episode, gif_note, render_s = None, None, "disabled", None
     if gcfg["enabled"]:
         filtered = [r for r in episodes if r["arm"] == "filtered"]
-        hit = [r for r in filtered if r["in_target_end"]]
-        pick = hit[0] if hit else filtered[0]
-        gif_note = "ends in the target" if hit else "no filtered episode ended in the target"
-        if not hit:
-            _log(f"{gif_note}; the GIF shows episode 0")
+        picks = [
+            (
+                [r for r in filtered if r["swung_up"] and r["in_target_end"]],
+                "swings up, back at base",
+            ),
+            ([r for r in filtered if r["in_target_end"]], "back at base, never swung up"),
+            ([r for r in filtered if r["swung_up"]], "swings up, misses base"),
+            (filtered, "neither swings up nor ends at base"),
+        ]
+        hits, gif_note = next((rows, note) for rows, note in picks if rows)
+        pick = hits[0]
+        if gif_note != picks[0][1]:
+            _log(
+                f"no filtered episode swings up and ends at base; the GIF shows one that {gif_note}"
+            )
         t0 = time.perf_counter()
         try:
             genv = CartpoleSwingupEnv(
@@ -312,15 +423,18 @@ def run(
         else:
             from deepra.envs.video import write_video
 
-            replay, frames = run_episode(wrapped, problem, dcfg["policy"], pick["seed"], every)
+            replay, frames = run_episode(
+                wrapped, policy_of(pick["seed"]), pick["seed"], upright, every
+            )
             wrapped.close()
-            if replay["in_target_end"] != pick["in_target_end"] or replay["unsafe"]:
+            if any(replay[k] != pick[k] for k in ("in_target_end", "swung_up", "unsafe")):
                 _log("warning: the replayed episode differs from the counted one")
             gif = write_video(frames, out / "filtered_episode.gif", fps=1.0 / (genv.dt * every))
             gif_episode = pick["episode"]
+            render_s = time.perf_counter() - t0
             _log(
                 f"GIF of filtered episode {gif_episode} ({gif_note}), {len(frames)} frames, "
-                f"{gif.stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.0f} s: {gif}"
+                f"{gif.stat().st_size / 1e6:.1f} MB, {render_s:.0f} s: {gif}"
             )
 
     summary = {
@@ -328,7 +442,9 @@ def run(
         "value": str(path),
         "cached": cached,
         "solve_wall_s": solve_s,
-        "policy": dcfg["policy"],
+        "policy": policy_name,
+        "actor": str(actor_path) if actor_path else None,
+        "deterministic": bool(dcfg["deterministic"]) if actor_path else None,
         "episodes_per_arm": n,
         "episode_s": episode_s,
         "value_horizon_s": horizon_s,
@@ -338,6 +454,7 @@ def run(
         "gif": str(gif) if gif else None,
         "gif_episode": gif_episode,
         "gif_note": gif_note,
+        "render_wall_s": render_s,
         "figure": str(figure) if figure else None,
         "wall_s": time.perf_counter() - t_start,
     }

@@ -21,7 +21,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.agents.evaluate import evaluate, summarize
-from deepra.agents.train import TOP
+from deepra.agents.run_settings import TOP
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
 
 EVALUATE = {"actor", "episodes", "seed", "deterministic"}

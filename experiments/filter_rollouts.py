@@ -29,15 +29,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, run_app
-from deepra.filter import FILTER_KEYS, SafetyFilter
+from deepra.filter import FilterSettings, SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
 from deepra.problem import problem_from_config
 from deepra.sources import load_value
-from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-FILTER = FILTER_KEYS | {"value_shift"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
@@ -187,18 +185,20 @@ def run(
     plain.pop("hydra", None)
     check_keys(plain, TOP, "the filter_rollouts config")
     fcfg, rcfg = dict(plain["filter"]), dict(plain["rollouts"])
-    check_keys(fcfg, FILTER, "filter")
     check_keys(rcfg, ROLLOUTS, "rollouts")
-    fcfg.setdefault("margin_band", None)
-    fcfg.setdefault("lookahead_dt", None)
-    if fcfg["solver"] != "closed_form":
+    # alpha, margin and value_shift are lists here: one filter per combination, each checked
+    # by FilterSettings before the value is loaded
+    shifts, alphas, margins = (_as_list(fcfg.get(k), k) for k in ("value_shift", "alpha", "margin"))
+    settings = {
+        (s, a, m): FilterSettings.from_config({**fcfg, "value_shift": s, "alpha": a, "margin": m})
+        for s, a, m in itertools.product(shifts, alphas, margins)
+    }
+    fset = settings[shifts[0], alphas[0], margins[0]]
+    if fset.solver != "closed_form":
         raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
     unknown = set(rcfg["policies"]) - set(POLICIES)
     if unknown:
         raise ValueError(f"rollouts.policies: unknown {sorted(unknown)}; known: {list(POLICIES)}")
-    alphas = _as_list(fcfg["alpha"], "alpha")
-    margins = _as_list(fcfg["margin"], "margin")
-    shifts = _as_list(fcfg["value_shift"], "value_shift")
     n = int(rcfg["n"])
     if n < 1:
         raise ValueError(f"rollouts.n must be >= 1, got {n}")
@@ -233,14 +233,8 @@ def run(
         starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
         v0 = value.value(torch.as_tensor(starts, dtype=torch.float64), -duration).numpy()
         for alpha, margin in itertools.product(alphas, margins):
-            filt = SafetyFilter(
-                problem.dynamics,
-                ShiftedValue(value, shift) if shift else value,
-                alpha=alpha,
-                margin=margin,
-                margin_band=fcfg.get("margin_band"),
-                lookahead_dt=fcfg.get("lookahead_dt"),
-                fallback_candidates=fcfg.get("fallback_candidates"),
+            filt = SafetyFilter.from_settings(
+                settings[shift, alpha, margin], problem.dynamics, value
             )
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):
@@ -264,9 +258,9 @@ def run(
                         alpha=alpha,
                         margin=margin,
                         value_shift=shift,
-                        lookahead_dt=fcfg.get("lookahead_dt") or "",
-                        fallback_candidates=fcfg.get("fallback_candidates") or "",
-                        margin_band=fcfg.get("margin_band") or "",
+                        lookahead_dt=fset.lookahead_dt or "",
+                        fallback_candidates=fset.fallback_candidates or "",
+                        margin_band=fset.margin_band or "",
                         start_level=level,
                         duration=duration,
                         **{k: v for k, v in stats.row().items() if k in COLUMNS},
@@ -282,7 +276,7 @@ def run(
                         )
                     print(
                         f"[filter_rollouts] alpha {alpha:g} margin {margin:g} shift {shift:g} "
-                        f"lookahead {fcfg.get('lookahead_dt') or 'off'} "
+                        f"lookahead {fset.lookahead_dt or 'off'} "
                         f"{policy:>16} filter {'on ' if filtered else 'off'}: "
                         f"{stats.failures}/{n} failed, {stats.misses}/{n} missed, "
                         f"{100 * stats.interventions / stats.steps:.1f} % steps changed, "

@@ -1,6 +1,6 @@
 """Train SAC on the modified cartpole, optionally behind the safety filter (conf/train_agent.yaml).
 
-    python experiments/train_agent.py                                   # SAC-RACBF, CPU-sized
+    python experiments/train_agent.py                                   # SAC-RACBF, agent=small
     python experiments/train_agent.py method=sac_cbf train.seed=23
     python experiments/train_agent.py -m method=sac,sac_cbf,sac_racbf,sac_racbf_noreset \\
         train.seed=13,23,33,43,53                                       # the paper's sweep

@@ -1,9 +1,16 @@
-"""Shared test setup: keep torch to two threads (the CI box and this machine have two cores)."""
+"""Shared test setup: torch threads to fit the CI box and this machine (two cores).
+
+``make test`` runs the suite in two pytest-xdist workers, one core each, so each worker's
+torch gets one thread (two would make four threads on two cores, which spin under load);
+a plain ``pytest`` run in one process keeps two.
+"""
+
+import os
 
 import pytest
 import torch
 
-torch.set_num_threads(2)
+torch.set_num_threads(1 if os.environ.get("PYTEST_XDIST_WORKER") else 2)
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import math
 
 from scipy.optimize import brentq
 
-# The paper's failure set (REFERENCE.md) as a set config: |x| > 1.5, or pi/8 < theta < pi/4.
+# The paper's failure set (docs/reference.md) as a set config: |x| > 1.5, or pi/8 < theta < pi/4.
 PAPER_FAILURE_CONFIG = {
     "type": "union",
     "sets": [

@@ -1,13 +1,17 @@
 """experiments/demo.py (`make demo`) at a tiny size: 2 episodes per arm on the demo grid value.
 
-The random nominal policy, unfiltered, leaves the safe set within 15 s from every seeded
-start we tried (20 of 20, first failures after 0.87 to 12.65 s; seeds 0 and 1 after 2.9 and
-3.8 s); behind the filter (alpha 5, margin 0.5) none of them does.
+The nominal policy is the trained SAC actor weights/demo_actor.pt (mean action). Behind the
+filter (the demo's 23 x 37 x 29 x 29 grid over 6.4 s; alpha 5, margin 0.2, lookahead 0.01,
+best of 21, the filter it was trained with) it swings the pole up (cos(theta) >= 0.9 after
+about 3 s) and never enters the failure set; the same actor unfiltered swings up the
+forbidden way and is unsafe after about 1.5 s from every seeded start we tried (0 to 19).
+Back at base is checked on the counts only (the 20-episode figure is in docs/filter.md).
 """
 
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import pytest
@@ -30,19 +34,23 @@ TINY = [
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def test_demo_filtered_arm_is_safe_where_the_unfiltered_one_fails(tmp_path):
+def test_demo_actor_swings_up_safely_behind_the_filter_and_fails_without_it(tmp_path):
     app = load_experiment("demo")
     out = tmp_path / "run"
     summary = app.run(app_config("demo", TINY), out, ROOT)  # the shared demo grid cache
+    assert summary["policy"] == "actor" and summary["deterministic"] is True
+    assert Path(summary["actor"]) == ROOT / "weights" / "demo_actor.pt"
 
     table = {row["arm"]: row for row in summary["table"]}
     assert set(table) == {"filtered", "unfiltered"}
     on, off = table["filtered"], table["unfiltered"]
     assert on["episodes"] == off["episodes"] == 2
     assert on["unsafe_pct"] == 0.0, on
-    assert off["unsafe_pct"] > 0.0, off
+    assert on["swung_up_pct"] == 100.0, on  # the trained actor, not a random policy
+    assert off["unsafe_pct"] == 100.0, off
     assert on["intervention_rate_pct"] > 0.0
     assert off["intervention_rate_pct"] == off["fallback_rate_pct"] == 0.0
+    assert on["reward"] > 2 * off["reward"]  # unfiltered, it leaves the rail's safe part
     for row in (on, off):
         assert 0.0 <= row["target_end_pct"] <= 100.0
         assert row["reward_first_10s"] <= row["reward"] + 1e-9  # rewards are >= 0
@@ -51,17 +59,25 @@ def test_demo_filtered_arm_is_safe_where_the_unfiltered_one_fails(tmp_path):
     with open(out / "demo.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["arm"] for r in rows] == ["filtered", "unfiltered"]
-    assert float(rows[0]["unsafe_pct"]) == 0.0 and float(rows[1]["unsafe_pct"]) > 0.0
+    assert float(rows[0]["unsafe_pct"]) == 0.0 and float(rows[1]["unsafe_pct"]) == 100.0
     md = (out / "demo.md").read_text()
-    assert "| filtered | 2 | 0 % |" in md and "| unfiltered | 2 |" in md
+    assert "| arm | episodes | unsafe | swings up | back at base |" in md
+    assert "| filtered | 2 | 0 % | 100 % |" in md and "| unfiltered | 2 | 100 % |" in md
     with open(out / "episodes.csv") as fh:
         eps = list(csv.DictReader(fh))
     assert len(eps) == 4 and {int(e["steps"]) for e in eps} == {1500}  # 15 s episodes
     assert [e["seed"] for e in eps] == ["0", "1", "0", "1"]  # the same starts in both arms
+    for e in eps[:2]:  # filtered: up after a couple of seconds, at the top
+        assert 1.0 < float(e["first_upright_s"]) < 6.0 and float(e["max_height"]) > 0.99
+    for e in eps[2:]:  # unfiltered: unsafe within the first seconds
+        assert 0.0 < float(e["first_unsafe_s"]) < 5.0
+    assert all(math.isnan(float(e["first_unsafe_s"])) for e in eps[:2])
     assert (out / "zero_level_sets.png").stat().st_size > 0
 
     if summary["gif"] is None:
         pytest.skip(f"no GIF: {summary['gif_note']}")
+    assert summary["gif_note"].startswith("swings up")  # the GIF shows a swing-up
+    assert summary["render_wall_s"] > 0
     from PIL import Image
 
     with Image.open(summary["gif"]) as im:
@@ -70,9 +86,15 @@ def test_demo_filtered_arm_is_safe_where_the_unfiltered_one_fails(tmp_path):
         assert im.size == (64, 48)
 
 
-def test_demo_rejects_unknown_keys(tmp_path):
+def test_demo_rejects_unknown_keys_and_a_missing_actor(tmp_path):
     app = load_experiment("demo")
     for bad, where in (("+demo.episodez=3", "in demo"), ("+demo.gif.fps=9", "in demo.gif")):
         cfg = app_config("demo", [*TINY, bad])
         with pytest.raises(ValueError, match=where):
             app.run(cfg, tmp_path / "run", ROOT)
+    cfg = app_config("demo", [*TINY, "demo.policy=greedy"])
+    with pytest.raises(ValueError, match="demo.policy"):
+        app.run(cfg, tmp_path / "run", ROOT)
+    cfg = app_config("demo", [*TINY, f"demo.actor={tmp_path / 'none.pt'}"])
+    with pytest.raises(FileNotFoundError, match="no actor file"):
+        app.run(cfg, tmp_path / "run", ROOT)

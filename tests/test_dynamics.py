@@ -1,7 +1,7 @@
 """Dynamics: closed-form cartpole, and the Hamiltonian machinery against brute force.
 
 The truth here never comes from deepra's own derived quantities: the cartpole equations are
-written out again from REFERENCE.md (and checked against energy conservation), and the
+written out again from docs/reference.md (and checked against energy conservation), and the
 Hamiltonian, optimal inputs and dissipation bounds are brute-forced over every vertex of the
 control and disturbance boxes (a function affine in the inputs attains its extremes there).
 """
@@ -23,7 +23,7 @@ DTYPES = [torch.float32, torch.float64]
 
 # --- independent truth ---------------------------------------------------------------------
 def cartpole_f_reference(x, u, d, M=1.0, m=0.1, l=1.0, g=9.81, gear=10.0):
-    """REFERENCE.md's equations of motion, in numpy float64, plus additive disturbance."""
+    """docs/reference.md's equations of motion, in numpy float64, plus additive disturbance."""
     x = np.asarray(x, dtype=np.float64)
     th, xd, thd = x[..., 1], x[..., 2], x[..., 3]
     F = gear * np.asarray(u, dtype=np.float64)[..., 0]

@@ -57,7 +57,10 @@ PROBLEM = {
     "name": "damped_cart",
     "dynamics": {"_target_": f"{MODULE}.DampedCart", "damping": 0.3},
     "target": {"type": "box", "lo": [-0.2, -0.2], "hi": [0.2, 0.2]},
-    "failure": {"type": "complement", "set": {"type": "box", "lo": [-1.0, None], "hi": [1.0, None]}},
+    "failure": {
+        "type": "complement",
+        "set": {"type": "box", "lo": [-1.0, None], "hi": [1.0, None]},
+    },
     "horizon": 1.0,
     "mode": "tube",
     "grid": {"lo": [-1.5, -2.0], "hi": [1.5, 2.0], "shape": [31, 31]},
@@ -173,7 +176,13 @@ def _reload(*paths: Path) -> subprocess.CompletedProcess:
 def test_saved_files_reload_in_a_fresh_process_without_registering(user_module, tmp_path):
     problem = problem_from_config(PROBLEM)
     grid = Grid.from_config(PROBLEM["grid"], problem.dynamics.periodic_dims)
-    value = solve(problem, grid, [-1.0, -0.5, 0.0], SolverSettings(compile=False, dtype="float64", device="cpu"), progress=False)
+    value = solve(
+        problem,
+        grid,
+        [-1.0, -0.5, 0.0],
+        SolverSettings(compile=False, dtype="float64", device="cpu"),
+        progress=False,
+    )
     grid_file = save(value, tmp_path / "grid.pt")
     net = build_network(PROBLEM, recipe("small", model={"width": 8, "depth": 2}).model)
     net_file = save_network(net, PROBLEM, tmp_path / "net.pt")

@@ -2,7 +2,7 @@
 # The paper's SAC (pytorch_sac's defaults, docs/reference.md): 2x1024 networks, batch 1024,
 # 200k steps. Pair it with problem=cartpole for the paper's filter.
 defaults:
-  - cpu
+  - small
   - _self_
 agent:
   hidden: [1024, 1024]

@@ -4,18 +4,17 @@
 # 51^4, 10 s setup; plain SAC has no filter, the learned arm filters on the network).
 # Part 2, reproduce_cpu_cbf.yaml, runs SAC-CBF and part 3, reproduce_cpu_racbf.yaml, the two
 # reach-avoid arms, both on the grid that resolves the target. All: 2x256 networks and batch
-# 256 (agent=cpu), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin
+# 256 (agent=small), 100k environment steps (66 episodes of 15 s), 3 seeds, the filter margin
 # 0.2 (experiments/results/archive/sac_margin/: 0.5 freezes the agent, 0 lets ~25 % of episodes
 # fail), the one-step lookahead and the discrete-time fallback (plain SAC has no filter to
 # use them). One run takes ~17 min on one CPU thread; joblib runs 2 at a time.
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu
+defaults:
+  - override /filter: lookahead   # margin 0.2, lookahead_dt 0.01, fallback_candidates 21
+
 train:
   total_steps: 100000
-filter:
-  margin: 0.2
-  lookahead_dt: 0.01
-  fallback_candidates: 21
 
 hydra:
   sweep:

@@ -10,12 +10,11 @@
 # No dense end: the avoid value has no deadline to resolve.
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu_cbf
+defaults:
+  - override /filter: lookahead   # margin 0.2, lookahead_dt 0.01, fallback_candidates 21
+
 train:
   total_steps: 100000
-filter:
-  margin: 0.2
-  lookahead_dt: 0.01
-  fallback_candidates: 21
 
 hydra:
   sweep:

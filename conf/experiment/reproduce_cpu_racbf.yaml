@@ -33,13 +33,13 @@
 #   (experiments/results/reproduce_cpu100k/band_0.01/ and "The margin band").
 #
 #   python experiments/train_agent.py --multirun +experiment=reproduce_cpu_racbf
+defaults:
+  - override /filter: lookahead   # margin 0.2, lookahead_dt 0.01, fallback_candidates 21
+
 train:
   total_steps: 100000
 filter:
-  margin: 0.2
   margin_band: 0.01
-  lookahead_dt: 0.01
-  fallback_candidates: 21
 dense_end:
   span: 0.5
   n_times: 101

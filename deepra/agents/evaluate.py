@@ -20,8 +20,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from deepra.agents.checkpoints import ACTOR_FORMAT, ACTOR_VERSION
+from deepra.agents.episodes import final_distances
 from deepra.agents.sac import Actor, SACConfig
-from deepra.agents.train import ACTOR_FORMAT, ACTOR_VERSION, build_filter, target_distance
+from deepra.agents.train import build_filter
 from deepra.checkpoint import check_version, load_data
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.sets import Box
@@ -129,9 +131,7 @@ def evaluate(
         row["reward_first_10s"] = float(info["reward_first_10s"])
         if not math.isfinite(row["min_value"]):
             row["min_value"] = math.nan
-        z = np.asarray(info["z"], dtype=np.float64)
-        dist = target_distance(target, z) if target is not None else np.full(len(z), math.nan)
-        row.update({f"dist_{n}": float(d) for n, d in zip(names, dist, strict=True)})
+        row.update(final_distances(target, names, info["z"]))
         rows.append(row)
         obs, info = env.reset()
     return rows

@@ -39,7 +39,7 @@ LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 # --- 1. hyperparameters -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SACConfig:
-    """SAC hyperparameters; the defaults are pytorch_sac's (REFERENCE.md, "SAC")."""
+    """SAC hyperparameters; the defaults are pytorch_sac's (docs/reference.md, "SAC")."""
 
     hidden: tuple[int, ...] = (1024, 1024)  # hidden layer widths of actor and critics (ReLU)
     batch_size: int = 1024

@@ -27,186 +27,83 @@
   ``train.checkpoint_every`` steps, at the end, and on SIGINT/SIGTERM (the run then stops
   after the current step). ``resume=true`` continues from it; the continued run is the
   uninterrupted one, bit for bit, on the same machine and thread count.
+
+This module is the loop, read top to bottom: :class:`Trainer` sets the run up, acts, learns,
+logs and checkpoints. The config's keys and checks are in :mod:`deepra.agents.run_settings`,
+the episode rows and CSV files in :mod:`deepra.agents.episodes`, the contents of
+``checkpoint.pt`` and ``actor.pt`` in :mod:`deepra.agents.checkpoints`.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from deepra.agents.checkpoints import (
+    ACTOR_FORMAT,
+    ACTOR_VERSION,
+    CHECKPOINT_FORMAT,
+    checkpoint_state,
+    read_checkpoint,
+    restore_state,
+    save_actor,
+)
+from deepra.agents.episodes import (
+    EPISODE_SCALARS,
+    LOSS_COLUMNS,
+    EpisodeStats,
+    append_row,
+    episode_columns,
+    episode_row,
+    final_distances,
+    loss_row,
+    read_rows,
+    target_distance,
+    truncate_csv,
+)
 from deepra.agents.replay import ReplayBuffer
-from deepra.agents.sac import SAC, SACConfig
-from deepra.checkpoint import atomic_torch_save, read_payload, stop_on_signals
-from deepra.config import SOLVE_GRID_KEYS, check_keys, problem_config
+from deepra.agents.run_settings import TOP, check_config
+from deepra.agents.sac import SAC
+from deepra.checkpoint import atomic_torch_save, stop_on_signals
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
-from deepra.filter import FILTER_KEYS, SafetyFilter, filter_from_config
+from deepra.filter import FilterSettings, SafetyFilter
 from deepra.problem import canonical_dynamics_config, problem_from_config
 from deepra.sets import Box
 from deepra.sources import load_value
 
-CHECKPOINT_FORMAT = "deepra.sac_checkpoint"
-CHECKPOINT_VERSION = 1
-# actor.pt: the trained actor's weights and the run's config (evaluate.load_actor reads it)
-ACTOR_FORMAT = "deepra.sac_actor"
-ACTOR_VERSION = 1
-
-TOP = SOLVE_GRID_KEYS | {"env", "method", "value", "filter", "agent", "train", "resume"}
-METHOD = {"name", "filter"}
-VALUE = {"source", "path", "delta"}
-FILTER = FILTER_KEYS
-TRAIN = {
-    "seed",
-    "total_steps",
-    "seed_steps",
-    "updates_per_step",
-    "buffer_size",
-    "buffer_action",
-    "intervention_penalty",
-    "checkpoint_every",
-    "log_every",
-    "device",
-    "threads",
-}
-# config keys a resumed run may change (they do not change what is computed)
-RESUMABLE = {
-    "resume",
-    "progress",
-    "train.total_steps",
-    "train.checkpoint_every",
-    "train.log_every",
-    "train.threads",
-}
-# keys added after checkpoints were written, with the value that reproduces the older runs:
-# a checkpoint without one resumes when the run leaves it at that value
-ADDED_KEYS = {"train.intervention_penalty": 0.0}
-BUFFER_ACTIONS = ("executed", "nominal", "both")
-LOSS_COLUMNS = [
-    "step",
-    "update",
-    "critic_loss",
-    "actor_loss",
-    "temperature_loss",
-    "temperature",
-    "entropy",
-    "q",
+# the names other modules import from here (the constants now live beside their users)
+__all__ = [
+    "ACTOR_FORMAT",
+    "ACTOR_VERSION",
+    "CHECKPOINT_FORMAT",
+    "TOP",
+    "Trainer",
+    "build_filter",
+    "episode_columns",
+    "target_distance",
+    "train",
 ]
-
-
-def episode_columns(state_names: tuple[str, ...]) -> list[str]:
-    """The columns of ``episodes.csv``; one ``dist_<name>`` per state coordinate."""
-    return [
-        "method",
-        "seed",
-        "episode",
-        "step",  # env steps done when the episode ended
-        "episode_steps",
-        "return",
-        "reward_first_10s",
-        "unsafe",  # 1 if any step of the episode was in the failure set
-        "unsafe_steps",
-        "in_target_final",
-        *(f"dist_{n}" for n in state_names),
-        "random_steps",  # seed steps (uniform random actions) in this episode
-        "interventions",
-        "intervention_rate",
-        "fallbacks",
-        "qp_time_mean_s",
-        "min_value",  # smallest V the filter saw in the episode
-        "start",  # how the episode started: fresh | continued | forced
-        "forced_resets",
-        "wall_s",
-    ]
-
-
-def target_distance(target: Box, z: np.ndarray) -> np.ndarray:
-    """Per-coordinate distance of ``z`` outside the box (0 inside; NaN where unbounded).
-
-    A periodic coordinate is measured on the circle: ``|wrap(z - centre)| - half-width``.
-    """
-    out = np.full(len(z), math.nan)
-    for i, (lo, hi) in enumerate(zip(target.lo, target.hi, strict=True)):
-        if lo is None:
-            continue
-        if i in target.periodic:
-            centre, half = (lo + hi) / 2, (hi - lo) / 2
-            off = (z[i] - centre + math.pi) % (2 * math.pi) - math.pi
-            out[i] = max(abs(off) - half, 0.0)
-        else:
-            out[i] = max(lo - z[i], z[i] - hi, 0.0)
-    return out
 
 
 # --- the value function and the filter ----------------------------------------------------------
 def build_filter(cfg: Mapping[str, Any], base_dir: Path) -> tuple[SafetyFilter, str]:
-    fcfg = cfg["filter"]
+    """The filter a run config names: its settings (checked before the value is solved or
+    loaded) over the value of ``cfg["value"]``; and a line saying where the value came from."""
+    settings = FilterSettings.from_config(cfg["filter"])
     problem = problem_from_config(cfg["problem"])
     value, where = load_value(cfg, base_dir)
-    filt = filter_from_config(problem.dynamics, value, fcfg)
-    return filt, f"{problem.mode.value} value from {where}"
-
-
-# --- bookkeeping --------------------------------------------------------------------------------
-@dataclass
-class EpisodeStats:
-    """What the loop accumulates over one episode."""
-
-    start: str = "fresh"
-    steps: int = 0
-    ret: float = 0.0
-    unsafe_steps: int = 0
-    random_steps: int = 0
-    interventions: int = 0
-    fallbacks: int = 0
-    qp_time: float = 0.0
-    min_value: float = math.inf
-
-
-def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
-    if isinstance(a, Mapping) and isinstance(b, Mapping):
-        out = []
-        for k in sorted(set(a) | set(b), key=str):
-            p = f"{prefix}.{k}" if prefix else str(k)
-            out += (
-                _differences(a[k], b[k], p) if k in a and k in b else [p]
-            )  # a key only on one side
-        return out
-    return [] if a == b else [prefix]
-
-
-def _added_at_default(old: Mapping, new: Mapping, key: str) -> bool:
-    """Whether ``key`` is in :data:`ADDED_KEYS`, absent from ``old`` and at its default in ``new``."""
-    if key not in ADDED_KEYS:
-        return False
-    *parents, leaf = key.split(".")
-    for part in parents:
-        old, new = old.get(part, {}), new.get(part, {})
-    return leaf not in old and new.get(leaf) == ADDED_KEYS[key]
-
-
-def _truncate_csv(path: Path, keep: Callable[[dict], bool]) -> None:
-    """Keep the rows ``keep`` accepts (rows written after the checkpoint are dropped)."""
-    if not path.is_file():
-        return
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        header, rows = reader.fieldnames, [r for r in reader if keep(r)]
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=header)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
+    return SafetyFilter.from_settings(
+        settings, problem.dynamics, value
+    ), f"{problem.mode.value} value from {where}"
 
 
 # --- the trainer --------------------------------------------------------------------------------
@@ -220,26 +117,10 @@ class Trainer:
         base_dir: str | os.PathLike | None = None,
     ) -> None:
         cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
-        check_keys(cfg, TOP, "the train_agent config")
-        for node, known in (("method", METHOD), ("value", VALUE), ("filter", FILTER)):
-            check_keys(cfg[node], known, node)
-        check_keys(cfg["train"], TRAIN, "train")
+        self.agent_cfg = check_config(cfg)
         self.cfg = cfg
         tcfg = cfg["train"]
-        self.agent_cfg = SACConfig.from_config(cfg["agent"])
-        if tcfg["buffer_action"] not in BUFFER_ACTIONS:
-            raise ValueError(
-                f"train.buffer_action must be one of {BUFFER_ACTIONS}, got {tcfg['buffer_action']!r}"
-            )
-        penalty = tcfg.get("intervention_penalty", 0.0)
-        if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or penalty < 0:
-            raise ValueError(f"train.intervention_penalty must be a number >= 0, got {penalty!r}")
-        self.penalty = float(penalty)
-        for key in ("total_steps", "checkpoint_every", "log_every", "updates_per_step"):
-            if int(tcfg[key]) < (0 if key == "updates_per_step" else 1):
-                raise ValueError(f"train.{key} must be positive, got {tcfg[key]}")
-        if int(tcfg["seed_steps"]) < 0:
-            raise ValueError(f"train.seed_steps must be >= 0, got {tcfg['seed_steps']}")
+        self.penalty = float(tcfg.get("intervention_penalty", 0.0))
 
         self.output_dir = Path(output_dir)
         self.output_dir.mkdir(parents=True, exist_ok=True)
@@ -261,22 +142,21 @@ class Trainer:
             torch.set_num_threads(int(tcfg["threads"]))
         torch.manual_seed(self.seed)
 
-        # The env takes its sets from env.problem; the filter's value, from `problem`: they
-        # must describe the same machine.
-        env_cfg = dict(cfg["env"])
-        self.env = CartpoleSwingupEnv(config=env_cfg)
-        env_pcfg = env_cfg["problem"]
-        env_pcfg = problem_config(env_pcfg) if isinstance(env_pcfg, str) else dict(env_pcfg)
-        if canonical_dynamics_config(env_pcfg["dynamics"]) != canonical_dynamics_config(
+        # The env builds its problem from env.problem, once; the run reads the sets and state
+        # names from that object. The filter's value is for `problem`: they must describe the
+        # same machine.
+        self.env = CartpoleSwingupEnv(config=dict(cfg["env"]))
+        problem = self.env.problem
+        env_dynamics = problem.config["dynamics"]
+        if canonical_dynamics_config(env_dynamics) != canonical_dynamics_config(
             cfg["problem"]["dynamics"]
         ):
             raise ValueError(
                 "the env's problem (env.problem) and the filter's problem (problem) have "
-                f"different dynamics: {env_pcfg['dynamics']} vs {cfg['problem']['dynamics']}"
+                f"different dynamics: {env_dynamics} vs {cfg['problem']['dynamics']}"
             )
-        target = self.env.problem.target
-        self.target = target if isinstance(target, Box) else None
-        self.state_names = tuple(self.env.problem.dynamics.state_names)
+        self.target = problem.target if isinstance(problem.target, Box) else None
+        self.state_names = tuple(problem.dynamics.state_names)
         self.columns = episode_columns(self.state_names)
 
         self.filter: SafetyFilter | None = None
@@ -306,139 +186,72 @@ class Trainer:
 
     # --- checkpoints ----------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        env_state = self.env.get_state()
-        env_state["mujoco"] = torch.from_numpy(env_state["mujoco"])
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "format_version": CHECKPOINT_VERSION,
-            "config": self.cfg,
-            "step": self.step,
-            "episode": self.episode,
-            "episode_stats": asdict(self.ep),
-            "obs": torch.from_numpy(np.array(self.obs, dtype=np.float32)),
-            "wall_s": self.wall_before + self._elapsed(),
-            "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "rng": {
-                "torch": torch.get_rng_state(),
-                "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-                "actions": self.rng.bit_generator.state,
-            },
-            "env": env_state,  # MuJoCo's full integration state and the episode counters
-        }
+        return checkpoint_state(
+            cfg=self.cfg,
+            step=self.step,
+            episode=self.episode,
+            ep=self.ep,
+            obs=self.obs,
+            wall_s=self.wall_before + self._elapsed(),
+            agent=self.agent,
+            buffer=self.buffer,
+            rng=self.rng,
+            env=self.env,
+        )
 
     def save_checkpoint(self) -> Path:
         atomic_torch_save(self.state_dict(), self.checkpoint_path)
         return self.checkpoint_path
 
     def load_checkpoint(self, path: Path) -> None:
-        state = read_payload(
-            path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "SAC checkpoint", ValueError
+        state = read_checkpoint(path, self.cfg)
+        self.buffer = restore_state(
+            state,
+            agent=self.agent,
+            buffer=self.buffer,
+            rng=self.rng,
+            env=self.env,
+            device=self.device,
         )
-        old = state["config"]
-        diff = [
-            d
-            for d in _differences(old, self.cfg)
-            if d not in RESUMABLE and not _added_at_default(old, self.cfg, d)
-        ]
-        if diff:
-            raise ValueError(
-                f"cannot resume from {path}: the config differs in {', '.join(diff)}; "
-                f"only {sorted(RESUMABLE)} may change"
-            )
-        self.agent.load_state_dict(state["agent"])
-        if int(state["buffer"]["capacity"]) != self.buffer.capacity:  # total_steps was extended
-            obs_dim, act_dim = self.buffer.obs.shape[1], self.buffer.action.shape[1]
-            self.buffer = ReplayBuffer(
-                obs_dim, act_dim, int(state["buffer"]["capacity"]), device=self.device
-            )
-        self.buffer.load_state_dict(state["buffer"])
-        torch.set_rng_state(state["rng"]["torch"])
-        if state["rng"]["cuda"] and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(state["rng"]["cuda"])
-        self.rng.bit_generator.state = state["rng"]["actions"]
-
-        es = dict(state["env"])
-        es["mujoco"] = es["mujoco"].numpy()
-        self.env.set_state(es)
-
         self.step, self.episode = int(state["step"]), int(state["episode"])
         self.ep = EpisodeStats(**state["episode_stats"])
         self.obs = state["obs"].numpy().copy()
         self.wall_before = float(state["wall_s"])
         self.resumed = True
         # rows logged after the checkpoint belong to the lost part of the run
-        _truncate_csv(self.episodes_csv, lambda r: int(r["episode"]) < self.episode)
-        _truncate_csv(self.losses_csv, lambda r: int(r["step"]) <= self.step)
+        truncate_csv(self.episodes_csv, lambda r: int(r["episode"]) < self.episode)
+        truncate_csv(self.losses_csv, lambda r: int(r["step"]) <= self.step)
 
     # --- logging --------------------------------------------------------------------------------
     def _elapsed(self) -> float:
         return time.perf_counter() - self._t0 if hasattr(self, "_t0") else 0.0
 
-    def _append(self, path: Path, columns: list[str], row: dict) -> None:
-        new = not path.is_file()
-        with path.open("a", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=columns)
-            if new:
-                w.writeheader()
-            w.writerow(row)
-
     def _end_episode(self, info: dict) -> dict:
-        ep, n = self.ep, max(self.ep.steps, 1)
-        z = np.asarray(info["z"], dtype=np.float64)
-        dist = (
-            target_distance(self.target, z)
-            if self.target is not None
-            else np.full(len(z), math.nan)
+        row = episode_row(
+            self.ep,
+            info,
+            method=self.method,
+            seed=self.seed,
+            episode=self.episode,
+            step=self.step,
+            dist=final_distances(self.target, self.state_names, info["z"]),
+            filtered=self.filter is not None,
+            wall_s=self.wall_before + self._elapsed(),
         )
-        row = {
-            "method": self.method,
-            "seed": self.seed,
-            "episode": self.episode,
-            "step": self.step,
-            "episode_steps": ep.steps,
-            "return": ep.ret,
-            "reward_first_10s": float(info["reward_first_10s"]),
-            "unsafe": int(ep.unsafe_steps > 0),
-            "unsafe_steps": ep.unsafe_steps,
-            "in_target_final": int(bool(info["in_target"])),
-            **{f"dist_{k}": float(d) for k, d in zip(self.state_names, dist, strict=True)},
-            "random_steps": ep.random_steps,
-            "interventions": ep.interventions,
-            "intervention_rate": ep.interventions / n,
-            "fallbacks": ep.fallbacks,
-            "qp_time_mean_s": ep.qp_time / n if self.filter is not None else math.nan,
-            "min_value": ep.min_value if math.isfinite(ep.min_value) else math.nan,
-            "start": ep.start,
-            "forced_resets": int(info["forced_resets"]),
-            "wall_s": self.wall_before + self._elapsed(),
-        }
-        self._append(self.episodes_csv, self.columns, row)
-        w = self.writer
-        for key in (
-            "return",
-            "reward_first_10s",
-            "unsafe",
-            "unsafe_steps",
-            "in_target_final",
-            "intervention_rate",
-            "fallbacks",
-            "qp_time_mean_s",
-            "min_value",
-        ):
-            w.add_scalar(f"episode/{key}", row[key], self.step)
+        append_row(self.episodes_csv, self.columns, row)
+        for key in EPISODE_SCALARS:
+            self.writer.add_scalar(f"episode/{key}", row[key], self.step)
         for k in self.state_names:
-            w.add_scalar(f"final_distance/{k}", row[f"dist_{k}"], self.step)
+            self.writer.add_scalar(f"final_distance/{k}", row[f"dist_{k}"], self.step)
         self.episode += 1
         return row
 
     def _log_losses(self, losses: dict[str, torch.Tensor]) -> None:
-        row = {"step": self.step, "update": self.agent.updates}
+        row = loss_row(self.step, self.agent.updates, losses)
         for k in LOSS_COLUMNS[2:]:
-            row[k] = float(losses[k]) if k in losses else math.nan
             if k in losses:
                 self.writer.add_scalar(f"sac/{k}", row[k], self.step)
-        self._append(self.losses_csv, LOSS_COLUMNS, row)
+        append_row(self.losses_csv, LOSS_COLUMNS, row)
 
     # --- the loop -------------------------------------------------------------------------------
     def _act(self) -> tuple[np.ndarray, np.ndarray]:
@@ -563,10 +376,7 @@ class Trainer:
 
     def _summary(self, start_step: int) -> dict:
         wall = self._elapsed()
-        rows = []
-        if self.episodes_csv.is_file():
-            with self.episodes_csv.open(newline="") as fh:
-                rows = list(csv.DictReader(fh))
+        rows = read_rows(self.episodes_csv)
         unsafe = sum(int(r["unsafe"]) for r in rows)
         last = [float(r["reward_first_10s"]) for r in rows[-5:]]
         done = self.step >= self.total_steps
@@ -589,15 +399,7 @@ class Trainer:
         }
         (self.output_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if done:
-            atomic_torch_save(
-                {
-                    "format": ACTOR_FORMAT,
-                    "format_version": ACTOR_VERSION,
-                    "actor": self.agent.actor.state_dict(),
-                    "config": self.cfg,
-                },
-                self.output_dir / "actor.pt",
-            )
+            save_actor(self.output_dir / "actor.pt", self.agent, self.cfg)
         state = (
             "finished" if done else f"stopped by {summary['interrupted']} (resume=true continues)"
         )

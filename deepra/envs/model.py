@@ -4,7 +4,7 @@ One :class:`CartPoleParams` makes both the MuJoCo model (:meth:`CartPoleParams.m
 the analytic :class:`deepra.dynamics.CartPole` (:meth:`CartPoleParams.dynamics`), so the
 simulator and the model the safety filter trusts cannot drift apart.
 
-Modifications of dm_control's suite cartpole (REFERENCE.md): hinge and slider damping 0,
+Modifications of dm_control's suite cartpole (docs/reference.md): hinge and slider damping 0,
 a massless pole with a point mass at the tip (an explicit ``<inertial>`` with a negligible
 rotational inertia, so the analytic model is exact), gear 10 with ctrlrange [-1, 1],
 slider range +-1.8 m, 0.01 s RK4 steps, contacts off.

@@ -75,7 +75,7 @@ _small_velocity = make_tolerance(margin=5.0)
 
 def swingup_reward(x: float, cos_theta: float, thetadot: float, u: float) -> float:
     """dm_control's smooth swing-up reward, in [0, 1]:
-    ``upright * centered * small_control * small_velocity`` (REFERENCE.md)."""
+    ``upright * centered * small_control * small_velocity`` (docs/reference.md)."""
     upright = (cos_theta + 1.0) / 2.0
     centered = (1.0 + _centered(x)) / 2.0
     small_control = (4.0 + _small_control(u)) / 5.0

@@ -1,13 +1,8 @@
 """The VB-CBF safety filter: minimal change of a nominal action under the value's CBF condition."""
 
-from deepra.filter.filter import (
-    FILTER_KEYS,
-    BatchFilterResult,
-    FilterResult,
-    SafetyFilter,
-    filter_from_config,
-)
+from deepra.filter.filter import BatchFilterResult, FilterResult, SafetyFilter, filter_from_config
 from deepra.filter.qp import CvxpyBoxQP, QPSolution, solve_box_halfspace
+from deepra.filter.settings import FILTER_KEYS, FilterSettings
 from deepra.filter.wrapper import SafetyFilterWrapper
 
 __all__ = [
@@ -15,6 +10,7 @@ __all__ = [
     "BatchFilterResult",
     "CvxpyBoxQP",
     "FilterResult",
+    "FilterSettings",
     "QPSolution",
     "SafetyFilter",
     "SafetyFilterWrapper",

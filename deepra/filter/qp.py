@@ -1,8 +1,10 @@
 """The filter's one-constraint QP: ``min |u - u_nom|^2`` over a box subject to ``a . u >= b``.
 
-Two solvers that must agree: an exact closed form (:func:`solve_box_halfspace`) and a cvxpy
-problem built once with parameters (:class:`CvxpyBoxQP`). Both work on plain numpy arrays so
-that the per-step cost stays small.
+Solvers that must agree: an exact closed form for one problem (:func:`solve_box_halfspace`,
+in plain floats for one input :func:`solve_interval`), the same walk vectorised over a batch
+in torch (:func:`solve_box_halfspace_batch`) and a cvxpy problem built once with parameters
+(:class:`CvxpyBoxQP`). The per-problem solvers work on plain numpy arrays so that the
+per-step cost stays small.
 """
 
 from __future__ import annotations
@@ -11,7 +13,9 @@ from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
+import torch
 from numpy.typing import NDArray
+from torch import Tensor
 
 Array = NDArray[np.float64]
 
@@ -28,9 +32,22 @@ class QPSolution:
         return self.u is not None
 
 
-def box_argmax(a: Array, lo: Array, hi: Array) -> Array:
-    """The box vertex maximising ``a . u`` (the centre on coordinates where ``a_i = 0``)."""
-    return np.where(a > 0, hi, np.where(a < 0, lo, (lo + hi) / 2))
+def box_argmax(a: Array | Tensor, lo: Array | Tensor, hi: Array | Tensor) -> Array | Tensor:
+    """The box vertex maximising ``a . u`` (the centre on coordinates where ``a_i = 0``), row
+    by row; numpy arrays or tensors."""
+    xp = torch if isinstance(a, Tensor) else np
+    return xp.where(a > 0, hi, xp.where(a < 0, lo, (lo + hi) / 2))
+
+
+def solve_interval(u_nom: float, a: float, b: float, lo: float, hi: float) -> Array | None:
+    """:func:`solve_box_halfspace` for one input in plain floats (numpy costs ~10 us per call
+    here, the filter's per-step budget): the projection, or ``None`` if infeasible."""
+    u0 = min(max(u_nom, lo), hi)
+    if a * u0 >= b:
+        return np.array([u0])
+    if a * (hi if a > 0 else lo if a < 0 else (lo + hi) / 2) < b:
+        return None
+    return np.array([min(max(b / a, lo), hi)])
 
 
 def solve_box_halfspace(u_nom: Array, a: Array, b: float, lo: Array, hi: Array) -> QPSolution:
@@ -139,3 +156,45 @@ class CvxpyBoxQP:
         if a @ u < b - self.check_tol * (1 + abs(b)):
             return QPSolution(None, f"solver answer violates the constraint ({status})")
         return QPSolution(u, str(status))
+
+
+def solve_box_halfspace_batch(
+    u_nom: Tensor, a: Tensor, b: Tensor, lo: Tensor, hi: Tensor
+) -> tuple[Tensor, Tensor]:
+    """Row-wise :func:`solve_box_halfspace` (``(B, m)`` tensors, ``b (B,)``): the projection
+    and whether it exists.
+
+    The multiplier walk of the scalar version, vectorised: ``phi(lam) = a . clip(u_nom +
+    lam a)`` is evaluated at every row's sorted kinks at once, and the segment that crosses
+    ``b`` is interpolated linearly (exact, since ``phi`` is piecewise linear).
+    """
+    u0 = torch.minimum(torch.maximum(u_nom, lo), hi)
+    vertex = box_argmax(a, lo, hi)
+    feasible = (a * vertex).sum(-1) >= b
+    done = (a * u0).sum(-1) >= b
+    scale = a.abs().amax(-1, keepdim=True).clamp(min=1e-300)
+    a_hat = a / scale
+    nz = a_hat != 0
+    with torch.no_grad():
+        safe = torch.where(nz, a_hat, torch.ones_like(a_hat))
+        kinks = torch.cat([(lo - u_nom) / safe, (hi - u_nom) / safe], dim=-1)
+        kinks = torch.where(torch.cat([nz, nz], -1) & (kinks > 0), kinks, torch.zeros_like(kinks))
+        lam = torch.cat([torch.zeros_like(kinks[:, :1]), kinks.sort(-1).values], dim=-1)
+        pts = torch.minimum(
+            torch.maximum(
+                u_nom.unsqueeze(1) + lam.unsqueeze(-1) * a_hat.unsqueeze(1), lo.unsqueeze(1)
+            ),
+            hi.unsqueeze(1),
+        )
+        phi = (pts * a.unsqueeze(1)).sum(-1)  # nondecreasing in lam
+        hit = phi >= b.unsqueeze(-1)
+        j = hit.to(torch.int8).argmax(-1).clamp(min=1)  # first kink at or past b
+        any_hit = hit.any(-1)
+        lam0, lam1 = lam.gather(1, (j - 1)[:, None])[:, 0], lam.gather(1, j[:, None])[:, 0]
+        phi0, phi1 = phi.gather(1, (j - 1)[:, None])[:, 0], phi.gather(1, j[:, None])[:, 0]
+        gap = torch.where(phi1 > phi0, phi1 - phi0, torch.ones_like(phi1))
+        lam_star = lam0 + (b - phi0).clamp(min=0) * (lam1 - lam0) / gap
+        u = torch.minimum(torch.maximum(u_nom + lam_star[:, None] * a_hat, lo), hi)
+        u = torch.where(any_hit[:, None], u, vertex)  # rounding kept phi just below b
+        u = torch.where(done[:, None], u0, u)
+    return u, feasible

@@ -1,7 +1,7 @@
 """The training loss: residual of the variational inequality the grid solver solves.
 
 With ``t in [-T, 0]`` (``t = 0`` the deadline) and ``V_t = dV/dt`` (``t`` increasing toward the
-deadline, so ``V_t = -dV/dtau``), REFERENCE.md's inequalities are
+deadline, so ``V_t = -dV/dtau``), docs/reference.md's inequalities are
 
 * tube: ``0 = min{g - V, max{l - V, V_t + H(x, grad V)}}``,
 * set and avoid: ``0 = min{g - V, V_t + H(x, grad V)}``,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from reference import load_experiment
 
-from deepra.agents.train import episode_columns
+from deepra.agents.episodes import episode_columns
 
 AGG = load_experiment("aggregate")
 COLS = episode_columns(("x", "theta", "xdot", "thetadot"))

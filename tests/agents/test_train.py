@@ -12,7 +12,8 @@ import torch
 from agent_helpers import random_filter, tiny_config
 from reference import load_experiment
 
-from deepra.agents.train import Trainer, target_distance, train
+from deepra.agents.episodes import target_distance
+from deepra.agents.train import Trainer, train
 from deepra.sets import Box
 
 APP = load_experiment("train_agent")

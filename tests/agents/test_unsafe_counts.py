@@ -14,9 +14,10 @@ import pytest
 import torch
 from agent_helpers import tiny_config
 
+from deepra.agents.checkpoints import ACTOR_FORMAT, ACTOR_VERSION
 from deepra.agents.evaluate import evaluate
 from deepra.agents.sac import SAC, SACConfig
-from deepra.agents.train import ACTOR_FORMAT, ACTOR_VERSION, Trainer
+from deepra.agents.train import Trainer
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 
 # env steps (1-based, as ``info["steps"]`` counts them) reported unsafe, per episode: the

@@ -462,7 +462,7 @@ def test_with_a_grid_value_and_the_double_integrator():
 @FAST
 @given(st.integers(1, 3).flatmap(lambda m: st.lists(instances(m=m), min_size=1, max_size=8)))
 def test_batched_projection_is_the_scalar_closed_form(batch):
-    from deepra.filter.filter import _project_batch
+    from deepra.filter.qp import solve_box_halfspace_batch as _project_batch
 
     # One box per batch (the filter's case); the instances' own boxes are reused row-wise.
     u_nom, a, b, lo, hi = (np.stack([inst[i] for inst in batch]) for i in range(5))

@@ -1,5 +1,6 @@
 # @package _global_
-# CPU-sized SAC: pytorch_sac's settings with 2x256 networks and batch 256.
+# Small SAC: pytorch_sac's settings with 2x256 networks and batch 256 (the default; a run of
+# 100k steps takes ~17 min on one CPU thread). agent=paper is the paper's 2x1024.
 agent:
   hidden: [256, 256]
   batch_size: 256
