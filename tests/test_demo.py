@@ -1,7 +1,8 @@
-"""experiments/demo.py (`make demo`) at a tiny size: 2 episodes per arm on the demo grid value.
+"""experiments/demo.py (`make demo`) at a tiny size: 2 episodes per arm on a coarser copy of
+the demo's grid (21, not 29, nodes on the velocity axes: half the solve of a fresh clone).
 
 The nominal policy is the trained SAC actor weights/demo_actor.pt (mean action). Behind the
-filter (the demo's 23 x 37 x 29 x 29 grid over 6.4 s; alpha 5, margin 0.2, lookahead 0.01,
+filter (23 x 37 x 21 x 21 nodes over 6.4 s; alpha 5, margin 0.2, lookahead 0.01,
 best of 21, the filter it was trained with) it swings the pole up (cos(theta) >= 0.9 after
 about 3 s) and never enters the failure set; the same actor unfiltered swings up the
 forbidden way and is unsafe after about 1.5 s from every seeded start we tried (0 to 19).
@@ -28,6 +29,7 @@ TINY = [
     "demo.gif.width=64",
     "demo.gif.height=48",
     "figure.resolution=21",
+    "problem.grid.shape=[23,37,21,21]",  # half the demo grid's solve; it still swings up safely
     "progress=false",
 ]
 
@@ -50,9 +52,10 @@ def test_demo_actor_swings_up_safely_behind_the_filter_and_fails_without_it(tmp_
     assert off["unsafe_pct"] == 100.0, off
     assert on["intervention_rate_pct"] > 0.0
     assert off["intervention_rate_pct"] == off["fallback_rate_pct"] == 0.0
-    assert on["reward"] > 2 * off["reward"]  # unfiltered, it leaves the rail's safe part
+    # unfiltered, it leaves the rail's safe part early (on the demo's own grid the filtered
+    # reward is 3.7 times the unfiltered one, docs/filter.md; on this coarser one 1.8 times)
+    assert on["reward"] > 1.5 * off["reward"]
     for row in (on, off):
-        assert 0.0 <= row["target_end_pct"] <= 100.0
         assert row["reward_first_10s"] <= row["reward"] + 1e-9  # rewards are >= 0
 
     # The same table on disk, as CSV and Markdown, and one row per episode.
@@ -72,6 +75,12 @@ def test_demo_actor_swings_up_safely_behind_the_filter_and_fails_without_it(tmp_
     for e in eps[2:]:  # unfiltered: unsafe within the first seconds
         assert 0.0 < float(e["first_unsafe_s"]) < 5.0
     assert all(math.isnan(float(e["first_unsafe_s"])) for e in eps[:2])
+    # back at base: the table's share is the episodes' own count; unfiltered, none (0 of 20 in
+    # the full demo)
+    for arm, half in (("filtered", eps[:2]), ("unfiltered", eps[2:])):
+        at_base = [e["in_target_end"] in ("True", "1") for e in half]
+        assert table[arm]["target_end_pct"] == 100.0 * sum(at_base) / 2
+    assert not any(e["in_target_end"] in ("True", "1") for e in eps[2:])
     assert (out / "zero_level_sets.png").stat().st_size > 0
 
     if summary["gif"] is None:
