@@ -22,7 +22,7 @@ install: $(STAMP)
 # Two workers, one core each (tests/conftest.py gives each torch one thread): 8 min on this
 # 2-core machine against 11 in one process.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 tests
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder tests
 
 # Solve (or load) the coarse cartpole value, filtered vs unfiltered episodes, table, GIF.
 demo: $(STAMP)

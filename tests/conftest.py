@@ -21,3 +21,13 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+# The longest file (two double-integrator trainings, about 4 minutes) first, so that under
+# `make test`'s two workers (one file at a time each, in this order) it runs beside the rest
+# of the suite instead of after it.
+LONGEST_FIRST = ("tests/neural/test_train_value.py",)
+
+
+def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: not item.nodeid.startswith(LONGEST_FIRST))  # stable sort

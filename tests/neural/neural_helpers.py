@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
@@ -48,9 +49,11 @@ def neural_config(problem: str = "double_integrator", overrides: list[str] = ())
     return NeuralConfig.from_config(train_config(problem, overrides)["neural"])
 
 
-def network(problem: str = "double_integrator", overrides: list[str] = (), dtype=None):
-    """``(problem config, freshly initialised ValueNetwork)``."""
+def network(problem: str = "double_integrator", overrides: list[str] = (), dtype=None, seed=0):
+    """``(problem config, freshly initialised ValueNetwork)``, the same weights every call (a
+    test's untrained network must not depend on which tests ran before it in its process)."""
     cfg = train_config(problem, overrides)
+    torch.manual_seed(seed)
     model = build_network(cfg["problem"], cfg["neural"]["model"])
     if dtype is not None:
         model = model.to(dtype)

@@ -195,9 +195,9 @@ def test_gradient_backup_control_is_one_of_the_vertices():
 
 
 def test_pessimistic_backup_takes_the_smaller_network_per_candidate():
-    torch.manual_seed(5)  # two independently initialised networks
-    pcfg, target = network("double_integrator", ["neural.model.boundary=construction"])
-    older = network("double_integrator", ["neural.model.boundary=construction"])[1]
+    # two independently initialised networks
+    pcfg, target = network("double_integrator", ["neural.model.boundary=construction"], seed=5)
+    older = network("double_integrator", ["neural.model.boundary=construction"], seed=6)[1]
     prob = problem_from_config(pcfg)
     target, older = target.to(torch.float64), older.to(torch.float64)
     g = torch.Generator().manual_seed(4)
