@@ -138,8 +138,7 @@ def dynamics_from_config(cfg: Mapping[str, Any]) -> ControlAffineDynamics:
     dynamics object."""
     cfg = dict(cfg)
     cls = dynamics_class(cfg)
-    label = cfg.pop("_target_", None) or cfg.pop("name", None)
-    cfg.pop("name", None)
+    label = cfg.pop("_target_", None) or cfg.pop("name", None)  # one of them, never both
     sig = inspect.signature(cls.__init__)
     params = set(sig.parameters) - {"self"}
     takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values())

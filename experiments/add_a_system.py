@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -157,10 +158,9 @@ def main(out: Path, iterations: int, n_certify: int, seed: int) -> dict:
 
     # 5. A fresh process reloads both files from their import paths alone.
     net_file = learned.metadata["path"]
-    env = {"PYTHONPATH": str(HERE)}
     res = subprocess.run(
         [sys.executable, "-c", RELOAD, str(grid_file), net_file],
-        capture_output=True, text=True, timeout=120, env={**_environ(), **env},
+        capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(HERE)},
     )  # fmt: skip
     if res.returncode != 0:
         raise RuntimeError(f"reloading the saved files failed:\n{res.stderr}")
@@ -170,12 +170,6 @@ def main(out: Path, iterations: int, n_certify: int, seed: int) -> dict:
 
     (out / "walkthrough.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
-
-
-def _environ() -> dict[str, str]:
-    import os
-
-    return dict(os.environ)
 
 
 if __name__ == "__main__":

@@ -448,8 +448,6 @@ def train(
     the states the network is trained on and scales its input; a problem config may carry it
     as its ``grid`` node.
     """
-    import time as _time
-
     from deepra.neural.metrics import Evaluator
     from deepra.problem import problem_config, problem_from_config
 
@@ -470,7 +468,7 @@ def train(
     problem_cfg = {**cfg, "grid": grid_cfg}
     neural = NeuralConfig.from_config({"recipe": recipe, **overrides})
     if output_dir is None:
-        output_dir = Path("outputs/train_value") / name / _time.strftime("%Y-%m-%d/%H-%M-%S")
+        output_dir = Path("outputs/train_value") / name / time.strftime("%Y-%m-%d/%H-%M-%S")
     box = Grid.from_config(grid_cfg, built.dynamics.periodic_dims)
     h = built.horizon
     times = [-h * k / 4 for k in (1, 2, 3, 4)] if eval_times is None else list(eval_times)
