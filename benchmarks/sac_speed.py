@@ -56,7 +56,7 @@ def deepra_rate(cfg: dict, warmup: int, steps: int) -> tuple[float, float, float
             marks[trainer.step] = time.perf_counter()
 
     with tempfile.TemporaryDirectory() as out:
-        trainer = Trainer(cfg, out, base_dir=ROOT)
+        trainer = Trainer.from_config(cfg, out, base_dir=ROOT)
         timed = None
         if trainer.filter is not None:
             trainer.filter = timed = TimedFilter(trainer.filter, warmup)

@@ -6,23 +6,26 @@
 #   python experiments/filter_rollouts.py                                  # the paper's grid
 #   python experiments/filter_rollouts.py problem=cartpole_resolved
 #   python experiments/filter_rollouts.py problem=cartpole_demo rollouts.n=200 'filter.alpha=[1,5,20]'
+#   python experiments/filter_rollouts.py 'value.delta=[0,0.05]'     # two levels of the same value
 #
 # The value function is the grid solution of `problem` (conf/problem/), solved or loaded from
-# the cache exactly as experiments/solve_grid.py does, or a trained network (value.source=neural;
-# starts then come from the network's own safe set V - delta >= 0).
+# the cache exactly as experiments/solve_grid.py does, or a trained network (value.source=neural).
+# value.delta is the level the filter keeps the value above, as in every app; here it may be a
+# list (each level is run). The starts are drawn from the unshifted value.
 defaults:
   - solver: default      # the grid value of `problem`, as experiments/solve_grid.py
   - grid_value: default
   - figure: default
   - problem: cartpole
-  - value_source: grid   # grid | neural (value.path; starts from the network's V - delta >= 0)
-  - filter: sweep        # conf/filter/sweep.yaml: alpha, margin and value_shift as lists
+  - value_source: grid   # grid | neural (value.path)
+  - filter: sweep        # conf/filter/sweep.yaml: alpha and margin as lists
   - _self_
 
 rollouts:
   n: 1000                # rollouts per policy
   duration: null         # seconds from start to deadline; null = the value's horizon
-  start_level: 0.0       # starts are uniform in the grid box with V(x, -duration) >= this
+  start_level: null      # starts are uniform in the grid box with V(x, -duration) >= this, V unshifted;
+                         # null: the value's own level (0 for a grid, the level stored in a network's file)
   policies: [random, bang_bang, toward_failure, away_from_target]
   unfiltered: true       # also run each policy without the filter (the check can fail)
   seed: 0

@@ -26,10 +26,9 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
     ``value.path`` (checked against ``cfg["problem"]``), evaluated as ``V - value.delta``
     (``delta`` null: the level stored in the file, e.g. by ``experiments/certify_value.py``).
 
-    ``value.delta`` is the one name for the level an app's value is shifted by (conf/value_source/).
-    ``filter.value_shift`` (experiments/filter_rollouts.py only) is not an alias of it: a swept
-    list of extra levels applied on top of the value this returns, with the start states drawn
-    from the unshifted value; that app refuses ``value.delta`` on a grid value and names it.
+    ``value.delta`` is the one name for the level an app's value is shifted by
+    (conf/value_source/): the filter keeps ``V >= delta``. experiments/filter_rollouts.py
+    takes a list of them, calling this once per level.
     """
     vcfg, pcfg = cfg["value"], cfg["problem"]
     source, delta = vcfg.get("source"), vcfg.get("delta")

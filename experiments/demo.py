@@ -44,15 +44,14 @@ from deepra.config import (
     SOLVE_GRID_KEYS,
     check_keys,
     original_cwd,
-    problem_config,
     resolve_path,
     run_app,
 )
-from deepra.envs.cartpole_env import CartpoleSwingupEnv
+from deepra.envs.cartpole_env import CartpoleSwingupEnv, EnvSettings
 from deepra.filter import FilterSettings, SafetyFilter, SafetyFilterWrapper
 from deepra.filter.rollouts import POLICIES, make_policy
 from deepra.grid.io import solve_from_config
-from deepra.problem import ReachAvoidProblem, canonical_dynamics_config, problem_from_config
+from deepra.problem import ReachAvoidProblem, problem_from_config
 
 TOP = SOLVE_GRID_KEYS | {"env", "filter", "demo"}
 DEMO = {
@@ -312,20 +311,12 @@ def run(
         _log(f"zero level sets: {figure}")
 
     # 2. The episodes: the same seeded starts and nominal actions with and without the filter.
-    env_cfg = dict(plain["env"])
-    env_pcfg = env_cfg["problem"]
-    env_pcfg = problem_config(env_pcfg) if isinstance(env_pcfg, str) else dict(env_pcfg)
-    if canonical_dynamics_config(env_pcfg["dynamics"]) != canonical_dynamics_config(
-        pcfg["dynamics"]
-    ):
-        raise ValueError(
-            "the env's problem (env.problem) and the filter's problem (problem) have "
-            f"different dynamics: {env_pcfg['dynamics']} vs {pcfg['dynamics']}"
-        )
+    # one problem: the env simulates the one whose value the filter uses
+    env_cfg = EnvSettings.from_config(plain["env"])
     filt = SafetyFilter.from_settings(settings, problem.dynamics, value)
     plain_qp = dataclasses.replace(settings, lookahead_dt=None, fallback_candidates=None)
     report = SafetyFilter.from_settings(plain_qp, problem.dynamics, value)
-    probe = CartpoleSwingupEnv(env_cfg)
+    probe = CartpoleSwingupEnv(env_cfg, problem=problem)
     horizon_s, episode_s = value.horizon, probe.episode_steps * probe.dt
     actor, policy_desc = None, repr(policy_name)
     if actor_path is not None:
@@ -341,7 +332,7 @@ def run(
         return episode_policy(policy_name, problem, seed, actor, bool(dcfg["deterministic"]))
 
     _log(
-        f"{n} episodes per arm of {episode_s:g} s from base ({env_cfg['start']}), nominal "
+        f"{n} episodes per arm of {episode_s:g} s from base ({env_cfg.start}), nominal "
         f"policy {policy_desc}; filter alpha {fcfg['alpha']:g}, margin {fcfg['margin']:g}"
         + (
             f"; beyond {horizon_s:g} s to go it uses the frozen V(x, -{horizon_s:g} s)"
@@ -357,7 +348,7 @@ def run(
         t0 = time.perf_counter()
         # unfiltered, the wrapper only reports V: no need for the lookahead's extra work
         env = SafetyFilterWrapper(
-            CartpoleSwingupEnv(env_cfg),
+            CartpoleSwingupEnv(env_cfg, problem=problem),
             filt if arm == "filtered" else report,
             enabled=arm == "filtered",
         )
@@ -410,6 +401,7 @@ def run(
         try:
             genv = CartpoleSwingupEnv(
                 env_cfg,
+                problem=problem,
                 render_mode="rgb_array",
                 width=int(gcfg["width"]),
                 height=int(gcfg["height"]),

@@ -5,7 +5,7 @@
     python experiments/filter_rollouts.py problem=cartpole_demo rollouts.n=200
 
 Writes into the Hydra run dir: ``rollouts.csv`` (one row per problem, alpha, margin, value
-shift, policy and filtered/unfiltered), ``rollouts.md`` (the same as a table) and
+level (``value.delta``), policy and filtered/unfiltered), ``rollouts.md`` (the same as a table) and
 ``starts.csv`` (one row per start and configuration: the start, its value and whether that
 rollout failed or missed, to see where the failures begin). With
 ``results_dir`` set the rows are appended to ``<results_dir>/rollouts.csv`` as well, and
@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import itertools
 import os
+import re
 import sys
 import time
 from collections.abc import Mapping
@@ -34,6 +35,7 @@ from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
 from deepra.problem import problem_from_config
 from deepra.sources import load_value
+from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
 ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
@@ -42,7 +44,7 @@ COLUMNS = [
     "grid",
     "alpha",
     "margin",
-    "value_shift",
+    "delta",
     "lookahead_dt",
     "fallback_candidates",
     "margin_band",
@@ -62,14 +64,33 @@ COLUMNS = [
 ]
 
 
-def _as_list(v: Any, name: str) -> list[float]:
+def _as_list(v: Any, name: str, null: bool = False) -> list[Any]:
     vals = list(v) if isinstance(v, list | tuple) else [v]
     try:
-        return [float(x) for x in vals]
+        return [None if x is None and null else float(x) for x in vals]
     except (TypeError, ValueError):
-        raise ValueError(
-            f"filter.{name} must be a number or a list of numbers, got {v!r}"
-        ) from None
+        what = "a number (or null)" if null else "a number"
+        raise ValueError(f"{name} must be {what} or a list of them, got {v!r}") from None
+
+
+_STORED = re.compile(r"^neural .*\(delta ([^)]+)\)$")
+
+
+def legacy_row(r: dict) -> dict:
+    """A row written before ``filter.value_shift`` became ``value.delta``, in today's terms.
+
+    Then a network's rows gave the shift on top of the level stored in its file (the ``grid``
+    column ends in ``(delta <level>)``) and drew the starts from ``V - level``; a grid's
+    shift was already the whole level. ``delta`` and ``start_level`` are now levels of the
+    unshifted value, so a network's rows add its stored level to both."""
+    if "value_shift" not in r or r.get("delta") not in (None, ""):
+        return r
+    out = {k: v for k, v in r.items() if k != "value_shift"}
+    stored = _STORED.match(str(r.get("grid", "")))
+    level = float(stored.group(1)) if stored else 0.0
+    out["delta"] = level + float(r["value_shift"])
+    out["start_level"] = level + float(r["start_level"])
+    return out
 
 
 def write_table(rows: list[dict], path: Path) -> None:
@@ -78,7 +99,7 @@ def write_table(rows: list[dict], path: Path) -> None:
         "problem",
         "alpha",
         "margin",
-        "shift",
+        "delta",
         "lookahead",
         "policy",
         "filter",
@@ -91,7 +112,7 @@ def write_table(rows: list[dict], path: Path) -> None:
         "rate err p1",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
+    for r in map(legacy_row, rows):
         steps = max(int(r["steps"]), 1)
         lines.append(
             "| "
@@ -100,7 +121,7 @@ def write_table(rows: list[dict], path: Path) -> None:
                     str(r["problem"]),
                     f"{float(r['alpha']):g}",
                     f"{float(r['margin']):g}",
-                    f"{float(r['value_shift']):g}",
+                    f"{float(r['delta']):g}",
                     str(r.get("lookahead_dt") or "off"),
                     str(r["policy"]),
                     "on" if str(r["filtered"]) in ("True", "true", "1") else "off",
@@ -119,16 +140,16 @@ def write_table(rows: list[dict], path: Path) -> None:
 
 
 def write_summary(rows: list[dict], path: Path) -> None:
-    """Per problem, alpha, margin, shift, lookahead and rollout count: totals over the policies
+    """Per problem, alpha, margin, level, lookahead and rollout count: totals over the policies
     (the README table)."""
     groups: dict[tuple, list[int]] = {}
-    for r in rows:
+    for r in map(legacy_row, rows):
         on = str(r["filtered"]) in ("True", "true", "1")
         key = (
             str(r["problem"]),
             f"{float(r['alpha']):g}" if on else "off",
             f"{float(r['margin']):g}" if on else "-",
-            f"{float(r['value_shift']):g}",
+            f"{float(r['delta']):g}",
             str(r.get("lookahead_dt") or "off") if on else "-",
             int(r["rollouts"]),
         )
@@ -144,7 +165,7 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "problem",
         "alpha",
         "margin",
-        "shift",
+        "delta",
         "lookahead",
         "policies x rollouts",
         "failures",
@@ -153,9 +174,9 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "fallback steps",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for (prob, alpha, margin, shift, ahead, n), g in sorted(groups.items()):
+    for (prob, alpha, margin, delta, ahead, n), g in sorted(groups.items()):
         lines.append(
-            f"| {prob} | {alpha} | {margin} | {shift} | {ahead} | {g[6]} x {n} | {g[1]} / {g[0]} | "
+            f"| {prob} | {alpha} | {margin} | {delta} | {ahead} | {g[6]} x {n} | {g[1]} / {g[0]} | "
             f"{g[2]} / {g[0]} | {100 * g[4] / g[3]:.0f} % | {100 * g[5] / g[3]:.0f} % |"
         )
     path.write_text("\n".join(lines) + "\n")
@@ -167,7 +188,8 @@ def _write_csv(rows: list[dict], path: Path, append: bool = False) -> None:
         with path.open(newline="") as fh:
             reader = csv.DictReader(fh)
             if reader.fieldnames != COLUMNS:  # written before a column was added: rewrite
-                rows = [{k: r.get(k, "") for k in COLUMNS} for r in reader] + rows
+                old = map(legacy_row, reader)
+                rows = [{k: r.get(k, "") for k in COLUMNS} for r in old] + rows
                 new, append = True, False
     with path.open("a" if append else "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
@@ -186,14 +208,14 @@ def run(
     check_keys(plain, TOP, "the filter_rollouts config")
     fcfg, rcfg = dict(plain["filter"]), dict(plain["rollouts"])
     check_keys(rcfg, ROLLOUTS, "rollouts")
-    # alpha, margin and value_shift are lists here: one filter per combination, each checked
-    # by FilterSettings before the value is loaded
-    shifts, alphas, margins = (_as_list(fcfg.get(k), k) for k in ("value_shift", "alpha", "margin"))
+    # alpha and margin are lists here: one filter per combination, each checked by
+    # FilterSettings before the value is loaded
+    alphas, margins = (_as_list(fcfg.get(k), f"filter.{k}") for k in ("alpha", "margin"))
     settings = {
-        (s, a, m): FilterSettings.from_config({**fcfg, "value_shift": s, "alpha": a, "margin": m})
-        for s, a, m in itertools.product(shifts, alphas, margins)
+        (a, m): FilterSettings.from_config({**fcfg, "alpha": a, "margin": m})
+        for a, m in itertools.product(alphas, margins)
     }
-    fset = settings[shifts[0], alphas[0], margins[0]]
+    fset = settings[alphas[0], margins[0]]
     if fset.solver != "closed_form":
         raise ValueError("filter.solver: the batched rollouts use the closed form ('closed_form')")
     unknown = set(rcfg["policies"]) - set(POLICIES)
@@ -202,6 +224,17 @@ def run(
     n = int(rcfg["n"])
     if n < 1:
         raise ValueError(f"rollouts.n must be >= 1, got {n}")
+    plain.setdefault("value", {"source": "grid"})
+    vcfg = dict(plain["value"])
+    check_keys(vcfg, {"source", "path", "delta"}, "value")
+    # value.delta may be a list here too: the levels the filter keeps the value above
+    deltas = _as_list(vcfg.get("delta"), "value.delta", null=True)
+    start_level = rcfg["start_level"]
+    if start_level is not None:
+        start_level = _as_list(start_level, "rollouts.start_level")
+        if len(start_level) != 1:
+            raise ValueError(f"rollouts.start_level must be one number or null, got {start_level}")
+        start_level = start_level[0]
 
     base_dir = Path(base_dir) if base_dir is not None else original_cwd()
     output_dir = Path(output_dir)
@@ -209,15 +242,21 @@ def run(
     pcfg = plain["problem"]
     problem = problem_from_config(pcfg)
     grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    plain.setdefault("value", {"source": "grid"})
-    check_keys(plain["value"], {"source", "path", "delta"}, "value")
-    if plain["value"].get("source") == "grid" and plain["value"].get("delta"):
-        # the starts are drawn from the unshifted grid value; its shifts are a swept list
-        raise ValueError(
-            "value.delta is for neural values here; shift a grid value with "
-            "filter.value_shift (a list, e.g. [0, 0.05])"
-        )
-    value, path = load_value(plain, base_dir)
+    # The unshifted value, which the starts are drawn from, and the value at each level:
+    # a grid's is V - delta (null: V); a network's is loaded at that level (null: the level
+    # stored in its file, e.g. its certified one).
+    neural = vcfg.get("source") == "neural"
+
+    def load_at(d: float | None) -> Any:
+        return load_value({**plain, "value": {**vcfg, "delta": d}}, base_dir)
+
+    value, path = load_at(0.0 if neural else None)
+    own = load_at(None)[0].delta if neural else 0.0  # the value's own level
+    levels = {
+        d: load_at(d)[0] if neural else ShiftedValue(value, d) if d else value for d in deltas
+    }
+    if start_level is None:  # null: start inside the value's own safe set
+        start_level = own
     duration = float(rcfg["duration"] or value.horizon)
     name = pcfg.get("name", "problem")
     print(f"[filter_rollouts] {name}: {value!r} from {path}")
@@ -228,14 +267,14 @@ def run(
     rows: list[dict] = []
     per_start: list[dict] = []
     dims = list(problem.dynamics.state_names)
-    for shift in shifts:
-        level = max(float(rcfg["start_level"]), 0.0)
+    for d in deltas:
+        level = float(start_level)
         starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
         v0 = value.value(torch.as_tensor(starts, dtype=torch.float64), -duration).numpy()
+        shifted = levels[d]
+        delta = float(getattr(shifted, "delta", 0.0))  # null: the file's own level
         for alpha, margin in itertools.product(alphas, margins):
-            filt = SafetyFilter.from_settings(
-                settings[shift, alpha, margin], problem.dynamics, value
-            )
+            filt = SafetyFilter.from_settings(settings[alpha, margin], problem.dynamics, shifted)
             for policy in rcfg["policies"]:
                 for filtered in (True, False) if rcfg["unfiltered"] else (True,):
                     if not filtered and (alpha, margin) != (alphas[0], margins[0]):
@@ -257,7 +296,7 @@ def run(
                         grid=grid.describe() if path.startswith("grid") else path,
                         alpha=alpha,
                         margin=margin,
-                        value_shift=shift,
+                        delta=delta,
                         lookahead_dt=fset.lookahead_dt or "",
                         fallback_candidates=fset.fallback_candidates or "",
                         margin_band=fset.margin_band or "",
@@ -266,7 +305,7 @@ def run(
                         **{k: v for k, v in stats.row().items() if k in COLUMNS},
                     )
                     rows.append(row)
-                    which = {"value_shift": shift, "alpha": alpha, "margin": margin}
+                    which = {"delta": delta, "alpha": alpha, "margin": margin}
                     which |= {"policy": policy, "filtered": filtered}
                     for i, x in enumerate(starts):
                         state = dict(zip(dims, (float(c) for c in x), strict=True))
@@ -275,7 +314,7 @@ def run(
                             {**which, "start": i, **state, "value": float(v0[i]), **flags}
                         )
                     print(
-                        f"[filter_rollouts] alpha {alpha:g} margin {margin:g} shift {shift:g} "
+                        f"[filter_rollouts] alpha {alpha:g} margin {margin:g} delta {delta:g} "
                         f"lookahead {fset.lookahead_dt or 'off'} "
                         f"{policy:>16} filter {'on ' if filtered else 'off'}: "
                         f"{stats.failures}/{n} failed, {stats.misses}/{n} missed, "

@@ -86,7 +86,7 @@ def run(
     sys.stdout.flush()
     t0 = time.perf_counter()
     value, path, was_cached = solve_to_deadline(
-        problem_cfg,
+        problem,
         grid,
         plain["n_times"],
         plain.get("dense_end"),

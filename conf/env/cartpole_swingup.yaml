@@ -1,10 +1,10 @@
 # @package _global_
 # The paper's swing-up environment on the modified cartpole (docs/reference.md). Masses, pole
-# length, gravity and gear come from the problem config's dynamics node, so the MuJoCo
-# model and the analytic model the filter uses are built from the same numbers.
+# length, gravity and gear come from the app's `problem` node (conf/problem/), the same
+# problem object its filter uses, so the MuJoCo model and the analytic model are built from
+# the same numbers. Run configs from before kept a copy as env.problem; it still loads.
 env:
   id: deepra/CartpoleSwingup-v0
-  problem: cartpole          # conf/problem/<name>.yaml: dynamics, target and failure sets
   timestep: 0.01             # s, one env step = one MuJoCo RK4 step
   slider_range: 1.8          # m, the rail's travel (a joint limit in MuJoCo)
   episode_steps: 1500        # 15 s episodes, ended by truncation, never termination

@@ -19,7 +19,7 @@ import torch
 
 from deepra.agents.episodes import EpisodeStats
 from deepra.agents.replay import ReplayBuffer
-from deepra.agents.run_settings import ADDED_KEYS, RESUMABLE
+from deepra.agents.run_settings import ADDED_KEYS, REMOVED_KEYS, RESUMABLE
 from deepra.agents.sac import SAC
 from deepra.checkpoint import atomic_torch_save, read_payload
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
@@ -69,13 +69,14 @@ def checkpoint_state(
 
 def read_checkpoint(path: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The checkpoint at ``path``, refused unless its config is ``cfg`` up to the keys a
-    resumed run may change (:data:`RESUMABLE`, and :data:`ADDED_KEYS` at their defaults)."""
+    resumed run may change (:data:`RESUMABLE`, :data:`ADDED_KEYS` at their defaults, and
+    the :data:`REMOVED_KEYS` older runs wrote)."""
     state = read_payload(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "SAC checkpoint", ValueError)
     old = state["config"]
     diff = [
         d
         for d in _differences(old, cfg)
-        if d not in RESUMABLE and not _added_at_default(old, cfg, d)
+        if d not in RESUMABLE | REMOVED_KEYS and not _added_at_default(old, cfg, d)
     ]
     if diff:
         raise ValueError(

@@ -26,6 +26,7 @@ from deepra.agents.sac import Actor, SACConfig
 from deepra.agents.train import build_filter
 from deepra.checkpoint import check_version, load_data
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
+from deepra.problem import problem_from_config
 from deepra.sets import Box
 
 EPISODE_COLUMNS = [
@@ -97,7 +98,8 @@ def evaluate(
     if int(episodes) < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    env = CartpoleSwingupEnv(config=dict(cfg["env"]))
+    # one problem: the env simulates the one whose value the filter uses
+    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem_from_config(cfg["problem"]))
     filt = build_filter(cfg, base_dir)[0] if bool(cfg["method"]["filter"]) else None
     space = env.action_space
     actor = load_actor(

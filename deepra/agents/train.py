@@ -71,19 +71,21 @@ from deepra.agents.episodes import (
     truncate_csv,
 )
 from deepra.agents.replay import ReplayBuffer
-from deepra.agents.run_settings import TOP, check_config
+from deepra.agents.run_settings import TOP, AgentRun
 from deepra.agents.sac import SAC
 from deepra.checkpoint import atomic_torch_save, stop_on_signals
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import FilterSettings, SafetyFilter
-from deepra.problem import canonical_dynamics_config, problem_from_config
+from deepra.problem import problem_from_config
 from deepra.sets import Box
 from deepra.sources import load_value
+from deepra.value import ValueFunction
 
 # the names other modules import from here (the constants now live beside their users)
 __all__ = [
     "ACTOR_FORMAT",
     "ACTOR_VERSION",
+    "AgentRun",
     "CHECKPOINT_FORMAT",
     "TOP",
     "Trainer",
@@ -108,72 +110,73 @@ def build_filter(cfg: Mapping[str, Any], base_dir: Path) -> tuple[SafetyFilter, 
 
 # --- the trainer --------------------------------------------------------------------------------
 class Trainer:
-    """One training run; ``Trainer(cfg, output_dir).run()``. ``cfg`` is plain data."""
+    """One training run: ``Trainer(run, output_dir, value).run()``, or
+    :meth:`from_config` from a plain ``train_agent`` config.
+
+    ``run`` says what to train (:class:`~deepra.agents.run_settings.AgentRun`); ``value`` is
+    the filter's value function (any :class:`~deepra.value.ValueFunction`, for
+    ``run.problem``), needed exactly when ``run.filter`` is set; ``value_info`` says where it
+    came from, for the logs."""
 
     def __init__(
         self,
-        cfg: Mapping[str, Any],
+        run: AgentRun,
         output_dir: str | os.PathLike,
-        base_dir: str | os.PathLike | None = None,
+        value: ValueFunction | None = None,
+        value_info: str = "",
     ) -> None:
-        cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
-        self.agent_cfg = check_config(cfg)
-        self.cfg = cfg
-        tcfg = cfg["train"]
-        self.penalty = float(tcfg.get("intervention_penalty", 0.0))
+        if not isinstance(run, AgentRun):
+            raise TypeError(
+                f"Trainer takes an AgentRun, got {type(run).__name__}; for a plain config use "
+                "Trainer.from_config(cfg, output_dir)"
+            )
+        if (run.filter is None) != (value is None):
+            need = "a value function" if value is None else "no value function (plain SAC)"
+            raise ValueError(f"method {run.method!r} needs {need}")
+        self.settings = run
+        self.cfg = run.record()
+        tcfg = run.train
+        self.agent_cfg = run.agent
+        self.penalty = tcfg.intervention_penalty
 
         self.output_dir = Path(output_dir)
         self.output_dir.mkdir(parents=True, exist_ok=True)
-        self.base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-        self.method = str(cfg["method"]["name"])
-        self.seed = int(tcfg["seed"])
-        self.total_steps = int(tcfg["total_steps"])
-        self.seed_steps = int(tcfg["seed_steps"])
-        self.updates_per_step = int(tcfg["updates_per_step"])
-        self.checkpoint_every = int(tcfg["checkpoint_every"])
-        self.log_every = int(tcfg["log_every"])
-        self.buffer_action = str(tcfg["buffer_action"])
-        self.progress = bool(cfg["progress"])
-        self.device = torch.device(tcfg["device"])
+        self.method = run.method
+        self.seed = tcfg.seed
+        self.total_steps = tcfg.total_steps
+        self.seed_steps = tcfg.seed_steps
+        self.updates_per_step = tcfg.updates_per_step
+        self.checkpoint_every = tcfg.checkpoint_every
+        self.log_every = tcfg.log_every
+        self.buffer_action = tcfg.buffer_action
+        self.progress = run.progress
+        self.device = torch.device(tcfg.device)
         self.checkpoint_path = self.output_dir / "checkpoint.pt"
         self.episodes_csv = self.output_dir / "episodes.csv"
         self.losses_csv = self.output_dir / "losses.csv"
-        if int(tcfg["threads"]) > 0:
-            torch.set_num_threads(int(tcfg["threads"]))
+        if tcfg.threads > 0:
+            torch.set_num_threads(tcfg.threads)
         torch.manual_seed(self.seed)
 
-        # The env builds its problem from env.problem, once; the run reads the sets and state
-        # names from that object. The filter's value is for `problem`: they must describe the
-        # same machine.
-        self.env = CartpoleSwingupEnv(config=dict(cfg["env"]))
-        problem = self.env.problem
-        env_dynamics = problem.config["dynamics"]
-        if canonical_dynamics_config(env_dynamics) != canonical_dynamics_config(
-            cfg["problem"]["dynamics"]
-        ):
-            raise ValueError(
-                "the env's problem (env.problem) and the filter's problem (problem) have "
-                f"different dynamics: {env_dynamics} vs {cfg['problem']['dynamics']}"
-            )
+        # one problem: the env simulates and scores the problem whose value the filter uses
+        self.env = CartpoleSwingupEnv(run.env, problem=run.problem)
+        problem = run.problem
         self.target = problem.target if isinstance(problem.target, Box) else None
         self.state_names = tuple(problem.dynamics.state_names)
         self.columns = episode_columns(self.state_names)
 
         self.filter: SafetyFilter | None = None
         self.filter_info = "none"
-        if bool(cfg["method"]["filter"]):
-            self.filter, self.filter_info = build_filter(cfg, self.base_dir)
+        if run.filter is not None:
+            self.filter = SafetyFilter.from_settings(run.filter, problem.dynamics, value)
+            self.filter_info = f"{problem.mode.value} value from {value_info or repr(value)}"
 
         space = self.env.action_space
         self.act_lo = space.low.astype(np.float64)
         self.act_hi = space.high.astype(np.float64)
         obs_dim, act_dim = self.env.observation_space.shape[0], space.shape[0]
         self.agent = SAC(obs_dim, act_dim, self.agent_cfg, self.act_lo, self.act_hi, self.device)
-        # ``both`` stores up to two transitions a step; the default keeps every one of them
-        capacity = tcfg["buffer_size"] or self.total_steps * (
-            2 if self.buffer_action == "both" else 1
-        )
-        self.buffer = ReplayBuffer(obs_dim, act_dim, int(capacity), self.seed + 1, self.device)
+        self.buffer = ReplayBuffer(obs_dim, act_dim, tcfg.capacity, self.seed + 1, self.device)
         self.rng = np.random.default_rng(self.seed + 2)  # the seed steps' random actions
 
         self.step = 0
@@ -183,6 +186,22 @@ class Trainer:
         self.wall_before = 0.0  # seconds spent in earlier (interrupted) parts of this run
         self.stop_signal: str | None = None  # the signal that stopped the last run(), if any
         self.resumed = False
+
+    @classmethod
+    def from_config(
+        cls,
+        cfg: Mapping[str, Any],
+        output_dir: str | os.PathLike,
+        base_dir: str | os.PathLike | None = None,
+    ) -> Trainer:
+        """The app's edge: the run a plain ``train_agent`` config describes (checked whole
+        first), with the value of its ``value`` node solved or loaded (paths relative to
+        ``base_dir``, default the cwd) when its method filters."""
+        run = AgentRun.from_config(cfg)
+        value, where = None, ""
+        if run.filter is not None:
+            value, where = load_value(run.config, Path(base_dir) if base_dir else Path.cwd())
+        return cls(run, output_dir, value, where)
 
     # --- checkpoints ----------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -417,5 +436,5 @@ def train(
     callback: Callable[[Trainer], None] | None = None,
 ) -> dict:
     """One training run from a plain config; see the module docstring."""
-    trainer = Trainer(cfg, output_dir, base_dir)
-    return trainer.run(resume=bool(trainer.cfg["resume"]), callback=callback)
+    trainer = Trainer.from_config(cfg, output_dir, base_dir)
+    return trainer.run(resume=trainer.settings.resume, callback=callback)

@@ -14,8 +14,10 @@ and actions of the wrong shape raise ``ValueError``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +30,7 @@ from deepra.config import CONF_DIR, problem_config
 from deepra.envs.model import CartPoleParams
 from deepra.envs.rewards import swingup_reward
 from deepra.envs.scalar_sets import compile_set
-from deepra.problem import ReachAvoidProblem, problem_from_config
+from deepra.problem import ReachAvoidProblem, canonical_dynamics_config, problem_from_config
 from deepra.sets import Box
 
 TWO_PI = 2 * math.pi
@@ -42,6 +44,10 @@ _BAD = (
 )
 
 
+# the env's problem when nothing names one (gym.make, a bare constructor)
+DEFAULT_PROBLEM = "cartpole"
+
+
 def env_config(name: str = "cartpole_swingup", conf_dir: str | Path | None = None) -> dict:
     """The ``env`` node of ``conf/env/<name>.yaml``."""
     path = Path(conf_dir or CONF_DIR) / "env" / f"{name}.yaml"
@@ -50,21 +56,103 @@ def env_config(name: str = "cartpole_swingup", conf_dir: str | Path | None = Non
     return OmegaConf.to_container(OmegaConf.load(path).env, resolve=True)
 
 
+@dataclass(frozen=True)
+class EnvSettings:
+    """The env node (``conf/env/cartpole_swingup.yaml``), checked: see that file for each key."""
+
+    timestep: float = 0.01
+    slider_range: float = 1.8
+    episode_steps: int = 1500
+    reward_steps: int = 1000
+    start: str = "target"
+    no_reset: bool = False
+    observe_time: bool = False
+
+    def __post_init__(self) -> None:
+        if self.start not in STARTS:
+            raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
+        for key in ("episode_steps", "reward_steps"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v):
+                raise ValueError(f"{key} must be a whole number, got {v!r}")
+            object.__setattr__(self, key, int(v))
+        if self.episode_steps < 1 or self.reward_steps < 0:
+            raise ValueError("episode_steps must be >= 1 and reward_steps >= 0")
+        for key in ("timestep", "slider_range"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise ValueError(f"{key} must be a positive number, got {v!r}")
+            object.__setattr__(self, key, float(v))
+        for key in ("no_reset", "observe_time"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"{key} must be true or false, got {getattr(self, key)!r}")
+
+    @classmethod
+    def from_config(cls, node: Mapping[str, Any]) -> EnvSettings:
+        """From an env node; ``id`` is gym's and ignored, ``observe_time`` may be absent
+        (runs recorded before the key existed observed no time)."""
+        node = {k: v for k, v in dict(node).items() if k != "id"}
+        node.setdefault("observe_time", False)
+        known = {f.name for f in dataclasses.fields(cls)}
+        missing, unknown = known - set(node), set(node) - known
+        if missing or unknown:
+            raise ValueError(
+                f"env config: missing {sorted(missing)}, unknown {sorted(unknown)}; "
+                f"expected the keys of conf/env/cartpole_swingup.yaml"
+            )
+        return cls(**node)
+
+
+def _as_problem(p: ReachAvoidProblem | str | Mapping[str, Any]) -> ReachAvoidProblem:
+    if isinstance(p, ReachAvoidProblem):
+        return p
+    return problem_from_config(problem_config(p) if isinstance(p, str) else dict(p))
+
+
+def env_problem(
+    given: ReachAvoidProblem | str | Mapping[str, Any] | None,
+    legacy: str | Mapping[str, Any] | None,
+) -> ReachAvoidProblem:
+    """The env's problem: the one given, else an old run config's ``env.problem``, else
+    :data:`DEFAULT_PROBLEM`."""
+    if given is None:
+        return _as_problem(legacy if legacy is not None else DEFAULT_PROBLEM)
+    problem = _as_problem(given)
+    if legacy is not None:
+        old = _as_problem(legacy).dynamics.to_config()
+        if canonical_dynamics_config(old) != canonical_dynamics_config(
+            problem.dynamics.to_config()
+        ):
+            raise ValueError(
+                "the env config's problem (env.problem, from an older run config) and the "
+                f"problem given have different dynamics: {old} vs {problem.dynamics.to_config()}"
+            )
+    return problem
+
+
 def wrap_angle(th: float) -> float:
     """``theta`` on ``[-pi, pi)``."""
     return (th + math.pi) % TWO_PI - math.pi
 
 
 class CartpoleSwingupEnv(gym.Env):
-    """Swing-up on the modified cartpole; keyword arguments override the env config."""
+    """Swing-up on the modified cartpole; keyword arguments override the env config.
+
+    ``problem`` is the reach-avoid problem whose dynamics, target and failure set the env
+    simulates and scores: a :class:`~deepra.problem.ReachAvoidProblem` (what the apps pass,
+    the same object their filter uses), a ``conf/problem/`` name or a plain problem node;
+    none gives ``cartpole``. Run configs written before the apps passed it kept a
+    ``problem`` key in the env node; it is still read when no ``problem`` is given, and
+    refused when it names other dynamics than the one given.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(
         self,
-        config: str | Mapping[str, Any] = "cartpole_swingup",
+        config: EnvSettings | str | Mapping[str, Any] = "cartpole_swingup",
         *,
-        problem: str | Mapping[str, Any] | None = None,
+        problem: ReachAvoidProblem | str | Mapping[str, Any] | None = None,
         timestep: float | None = None,
         slider_range: float | None = None,
         episode_steps: int | None = None,
@@ -77,9 +165,7 @@ class CartpoleSwingupEnv(gym.Env):
         height: int = 360,
         draw_regions: bool = True,
     ) -> None:
-        cfg = dict(env_config(config) if isinstance(config, str) else config)
         given = dict(
-            problem=problem,
             timestep=timestep,
             slider_range=slider_range,
             episode_steps=episode_steps,
@@ -88,47 +174,42 @@ class CartpoleSwingupEnv(gym.Env):
             no_reset=no_reset,
             observe_time=observe_time,
         )
-        # Runs recorded before the key existed observed no time; they still load.
-        cfg.setdefault("observe_time", False)
-        cfg.update({k: v for k, v in given.items() if v is not None})
-        missing, unknown = set(given) - set(cfg), set(cfg) - set(given) - {"id"}
-        if missing or unknown:
-            raise ValueError(
-                f"env config: missing {sorted(missing)}, unknown {sorted(unknown)}; "
-                f"expected the keys of conf/env/cartpole_swingup.yaml"
-            )
-        if cfg["start"] not in STARTS:
-            raise ValueError(f"start must be one of {STARTS}, got {cfg['start']!r}")
-        if int(cfg["episode_steps"]) < 1 or int(cfg["reward_steps"]) < 0:
-            raise ValueError("episode_steps must be >= 1 and reward_steps >= 0")
+        legacy = None
+        if not isinstance(config, EnvSettings):
+            node = dict(env_config(config) if isinstance(config, str) else config)
+            legacy = node.pop("problem", None)
+            config = EnvSettings.from_config(node)
+        cfg = dataclasses.replace(config, **{k: v for k, v in given.items() if v is not None})
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.config = cfg
+        self.settings = cfg
         self.render_mode = render_mode
         self._size = (int(height), int(width))
         self.draw_regions = draw_regions
         self._regions = None  # computed at the first render
 
-        pcfg = cfg["problem"]
-        pcfg = problem_config(pcfg) if isinstance(pcfg, str) else dict(pcfg)
-        self.problem: ReachAvoidProblem = problem_from_config(pcfg)
+        self.problem: ReachAvoidProblem = env_problem(problem, legacy)
         # The MJCF is built from the problem's own CartPole: one set of numbers for both.
         self.params = CartPoleParams.from_dynamics(
-            self.problem.dynamics, timestep=cfg["timestep"], slider_range=cfg["slider_range"]
+            self.problem.dynamics, timestep=cfg.timestep, slider_range=cfg.slider_range
         )
         self.model = self.params.build()
         self.data = mujoco.MjData(self.model)
         self._l = compile_set(self.problem.target) if self.problem.target is not None else None
         self._s_fail = compile_set(self.problem.failure)
-        self.start = cfg["start"]
-        self._target_box = self._start_box(pcfg.get("grid")) if self.start == "target" else None
+        self.start = cfg.start
+        self._target_box = (
+            self._start_box((self.problem.config or {}).get("grid"))
+            if self.start == "target"
+            else None
+        )
 
         self.dt = self.params.timestep
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
-        self.episode_steps = int(cfg["episode_steps"])
-        self.reward_steps = int(cfg["reward_steps"])
-        self.no_reset = bool(cfg["no_reset"])
-        self.observe_time = bool(cfg["observe_time"])
+        self.episode_steps = cfg.episode_steps
+        self.reward_steps = cfg.reward_steps
+        self.no_reset = cfg.no_reset
+        self.observe_time = cfg.observe_time
 
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         hi = np.array([np.inf, 1.0, 1.0, np.inf, np.inf] + [1.0, 1.0] * self.observe_time)

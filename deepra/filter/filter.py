@@ -38,7 +38,7 @@ from deepra.filter.qp import (
     solve_interval,
 )
 from deepra.filter.settings import FILTER_KEYS, FilterSettings, SolverName
-from deepra.value import ShiftedValue, ValueFunction
+from deepra.value import ValueFunction
 
 __all__ = [
     "FILTER_KEYS",
@@ -224,11 +224,8 @@ class SafetyFilter:
     def from_settings(
         cls, settings: FilterSettings, dynamics: ControlAffineDynamics, value_fn: ValueFunction
     ) -> SafetyFilter:
-        """The filter ``settings`` describe, on ``value_fn`` (shifted by ``value_shift``)."""
-        shift = settings.value_shift
-        return cls(
-            dynamics, ShiftedValue(value_fn, shift) if shift else value_fn, settings=settings
-        )
+        """The filter ``settings`` describe, on ``value_fn``: the one builder every app uses."""
+        return cls(dynamics, value_fn, settings=settings)
 
     def __call__(self, x: ArrayLike, tau: float, u_nom: ArrayLike) -> FilterResult:
         """Filter ``u_nom`` at state ``x`` with time-to-go ``tau``; never raises on numerics."""

@@ -168,12 +168,11 @@ def run_rollouts(
     start_time = time.perf_counter()
     rng = np.random.default_rng(seed)
     policy = make_policy(policy_name, problem, rng)
-    pcfg = dict(problem.config or {})
-    env0 = CartpoleSwingupEnv(env_config, problem=pcfg, episode_steps=1)
+    env0 = CartpoleSwingupEnv(env_config, problem=problem, episode_steps=1)
     steps = int(round(duration / env0.dt))
     if abs(steps * env0.dt - duration) > 1e-9:
         raise ValueError(f"duration {duration} is not a whole number of {env0.dt} s steps")
-    envs = [CartpoleSwingupEnv(env_config, problem=pcfg, episode_steps=steps) for _ in starts]
+    envs = [CartpoleSwingupEnv(env_config, problem=problem, episode_steps=steps) for _ in starts]
     for env, z in zip(envs, starts, strict=True):
         env.reset(options={"state": z})
     n = len(envs)

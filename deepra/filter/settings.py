@@ -28,7 +28,6 @@ FILTER_KEYS = frozenset(
         "lookahead_dt",
         "fallback_candidates",
         "solver",
-        "value_shift",
     }
 )
 REQUIRED_KEYS = frozenset({"alpha", "margin", "solver"})
@@ -38,8 +37,9 @@ REQUIRED_KEYS = frozenset({"alpha", "margin", "solver"})
 class FilterSettings:
     """Everything a :class:`SafetyFilter` is configured by (see its docstring for each).
 
-    ``alpha``: ``k >= 0`` for ``alpha(v) = k v``, or a callable on floats. ``value_shift``:
-    filter on ``V - value_shift`` (keep ``V >= value_shift``), applied by :meth:`build`.
+    ``alpha``: ``k >= 0`` for ``alpha(v) = k v``, or a callable on floats. The level the
+    filter keeps the value above is the value's, not the filter's: an app's ``value.delta``
+    (:func:`deepra.sources.load_value`, :class:`deepra.value.ShiftedValue`).
     ``cvxpy_solver`` and ``cvxpy_options`` are for ``solver="cvxpy"`` and not config keys.
     """
 
@@ -49,7 +49,6 @@ class FilterSettings:
     lookahead_dt: float | None = None
     fallback_candidates: int | None = None
     solver: SolverName = "auto"
-    value_shift: float = 0.0
     cvxpy_solver: str = "OSQP"
     cvxpy_options: Mapping[str, Any] | None = field(default=None, compare=False)
 
@@ -82,10 +81,6 @@ class FilterSettings:
                 raise ValueError(f"fallback_candidates must be >= 2, got {n}")
             if self.lookahead_dt is None:
                 raise ValueError("fallback_candidates needs lookahead_dt (the one-step check)")
-        shift = _number(self.value_shift, "value_shift")
-        if not math.isfinite(shift):
-            raise ValueError(f"value_shift must be finite, got {self.value_shift}")
-        object.__setattr__(self, "value_shift", shift)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> FilterSettings:
@@ -93,6 +88,11 @@ class FilterSettings:
         missing key, and the key of a bad value."""
         keys = set(cfg)
         unknown, missing = keys - FILTER_KEYS, REQUIRED_KEYS - keys
+        if "value_shift" in unknown:
+            raise ValueError(
+                "filter.value_shift is now value.delta: the level is the value's, one name "
+                "for it in every app (experiments/filter_rollouts.py sweeps a list of them)"
+            )
         if unknown or missing:
             raise ValueError(
                 f"filter config: unknown key(s) {sorted(unknown)}, missing {sorted(missing)}; "
@@ -108,8 +108,8 @@ class FilterSettings:
             raise ValueError(f"filter config: {e}") from None
 
     def as_kwargs(self) -> dict[str, Any]:
-        """The settings as :class:`SafetyFilter` keyword arguments (all but ``value_shift``)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "value_shift"}
+        """The settings as :class:`SafetyFilter` keyword arguments."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _is_number(v: Any) -> bool:

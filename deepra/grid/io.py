@@ -13,12 +13,14 @@ on a file lock instead of solving twice.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import hashlib
 import json
 import os
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -197,7 +199,7 @@ def solve_cached(
 
 
 def solve_to_deadline(
-    problem_cfg: Mapping[str, Any],
+    problem_cfg: ReachAvoidProblem | Mapping[str, Any],
     grid: Grid,
     n_times: int,
     dense_end: Mapping[str, Any] | None,
@@ -219,7 +221,10 @@ def solve_to_deadline(
     from deepra.config import check_keys
     from deepra.grid.value import splice_end
 
-    horizon = float(problem_cfg["horizon"])
+    if isinstance(problem_cfg, ReachAvoidProblem):
+        horizon = float(problem_cfg.horizon)
+    else:
+        horizon = float(problem_cfg["horizon"])
     times = output_times(horizon, n_times)
     if dense_end is None:
         return solve_cached(problem_cfg, grid, times, settings, cache_dir, progress)
@@ -237,7 +242,7 @@ def solve_to_deadline(
         problem_cfg, grid, times, settings, cache_dir, progress, mmap=True
     )
     end, end_path, end_cached = solve_cached(
-        dict(problem_cfg, horizon=span), grid, output_times(span, m), settings, cache_dir,
+        _with_horizon(problem_cfg, span), grid, output_times(span, m), settings, cache_dir,
         progress, mmap=True,
     )  # fmt: skip
     spliced = splice_end(value, end)
@@ -246,31 +251,76 @@ def solve_to_deadline(
     return spliced, path, cached and end_cached
 
 
+def _with_horizon(
+    problem: ReachAvoidProblem | Mapping[str, Any], horizon: float
+) -> ReachAvoidProblem | dict[str, Any]:
+    """The same problem over another horizon; its recorded config says so too, so the cache
+    key is the one the config form gives."""
+    if not isinstance(problem, ReachAvoidProblem):
+        return dict(problem, horizon=horizon)
+    config = None if problem.config is None else {**problem.config, "horizon": horizon}
+    return dataclasses.replace(problem, horizon=horizon, config=config)
+
+
+@dataclass(frozen=True)
+class GridSolve:
+    """One cached grid solve to the deadline, as every app asks for it: the problem on
+    ``grid``, ``n_times`` slices over its horizon (and ``dense_end = {span, n_times}`` more
+    over the last ``span`` seconds, see :func:`solve_to_deadline`), the solver's settings and
+    the cache. :meth:`from_config` reads an app config; :meth:`run` solves or loads."""
+
+    problem: ReachAvoidProblem
+    grid: Grid
+    n_times: int
+    settings: SolverSettings
+    cache_dir: Path
+    dense_end: Mapping[str, Any] | None = None
+    progress: bool = True
+
+    @classmethod
+    def from_config(
+        cls, cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
+    ) -> GridSolve:
+        """From an app config: its ``problem`` (with a ``grid`` node), ``solver``,
+        ``n_times``, ``dense_end`` (optional) and ``cache_dir`` (relative to ``base_dir``)."""
+        from dataclasses import fields
+
+        from deepra.config import check_keys, resolve_path
+
+        pcfg = cfg["problem"]
+        if "grid" not in pcfg:
+            raise ValueError(
+                "the problem config needs a 'grid' node (lo, hi, shape, periodic_dims, ...)"
+            )
+        problem = problem_from_config(pcfg)
+        check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
+        show = bool(cfg.get("progress", True)) if progress is None else progress
+        return cls(
+            problem=problem,
+            grid=Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims),
+            n_times=int(cfg["n_times"]),
+            settings=SolverSettings(**cfg["solver"]),
+            cache_dir=resolve_path(cfg["cache_dir"], base_dir),
+            dense_end=cfg.get("dense_end"),
+            progress=show,
+        )
+
+    def run(self) -> tuple[GridValue, Path, bool]:
+        """``(value, path, was_cached)``: the cached value, solved first if there is none."""
+        return solve_to_deadline(
+            self.problem,
+            self.grid,
+            self.n_times,
+            self.dense_end,
+            self.settings,
+            self.cache_dir,
+            progress=self.progress,
+        )
+
+
 def solve_from_config(
     cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
 ) -> tuple[GridValue, Path, bool]:
-    """The cached grid value an app config names: its ``problem`` (with a ``grid`` node),
-    ``solver``, ``n_times``, ``dense_end`` (optional) and ``cache_dir`` (relative to ``base_dir``), as
+    """The cached grid value an app config names (:meth:`GridSolve.from_config`), as
     ``experiments/solve_grid.py`` solves it, so every app shares one cache entry."""
-    from dataclasses import fields
-
-    from deepra.config import check_keys, resolve_path
-
-    pcfg = cfg["problem"]
-    if "grid" not in pcfg:
-        raise ValueError(
-            "the problem config needs a 'grid' node (lo, hi, shape, periodic_dims, ...)"
-        )
-    problem = problem_from_config(pcfg)
-    grid = Grid.from_config(pcfg["grid"], problem.dynamics.periodic_dims)
-    check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
-    show = bool(cfg.get("progress", True)) if progress is None else progress
-    return solve_to_deadline(
-        pcfg,
-        grid,
-        cfg["n_times"],
-        cfg.get("dense_end"),
-        SolverSettings(**cfg["solver"]),
-        resolve_path(cfg["cache_dir"], base_dir),
-        progress=show,
-    )
+    return GridSolve.from_config(cfg, base_dir, progress).run()

@@ -289,7 +289,7 @@ def load_truth(
     problem = problem_from_config(problem_cfg)
     grid = Grid.from_config(problem_cfg["grid"], problem.dynamics.periodic_dims)
     value, path, _ = solve_to_deadline(
-        problem_cfg,
+        problem,
         grid,
         n_times,
         dense_end,

@@ -49,6 +49,7 @@ def main(here: Path, earlier: Path, base_dir: Path, episodes: int = 4) -> None:
     from deepra.agents.train import build_filter
     from deepra.config import CONF_DIR
     from deepra.envs.cartpole_env import CartpoleSwingupEnv
+    from deepra.problem import problem_from_config
 
     actors = {
         "final, trained behind this filter (seed 13)": here / "actors" / "sac_racbf_seed13.pt",
@@ -62,7 +63,7 @@ def main(here: Path, earlier: Path, base_dir: Path, episodes: int = 4) -> None:
     )
     print("|---|---|---|---|---|---|")
     for name, path in actors.items():
-        env = CartpoleSwingupEnv(config=dict(cfg["env"]))
+        env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem_from_config(cfg["problem"]))
         sp = env.action_space
         actor = load_actor(path, env.observation_space.shape[0], sp.shape[0], sp.low, sp.high)
         torch.manual_seed(0)

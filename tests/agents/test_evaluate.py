@@ -74,7 +74,7 @@ def test_unfiltered_deterministic_episode_is_the_actor_in_the_env(grid_cache, ac
     assert all(r["interventions"] == 0 and r["fallbacks"] == 0 for r in rows)
 
     state = torch.load(actor_file, weights_only=True)
-    env = CartpoleSwingupEnv(config=dict(cfg["env"]))
+    env = CartpoleSwingupEnv(cfg["env"], problem=cfg["problem"])
     agent = SAC(5, 1, SACConfig.from_config(state["config"]["agent"]))
     agent.actor.load_state_dict(state["actor"])
     obs, _ = env.reset(seed=5)

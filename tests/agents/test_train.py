@@ -98,7 +98,7 @@ def _record_env_rewards(trainer) -> list:
 def test_buffer_stores_the_executed_action_by_default(grid_cache, tmp_path, stored):
     over = [] if stored == "executed" else ["train.buffer_action=nominal"]
     cfg = tiny_config(grid_cache, "train.total_steps=150", *over)
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
     trainer.filter = rec = _Recorder(random_filter(trainer))
     trainer.run()
     nominal = np.array([c[0] for c in rec.calls], dtype=np.float32)
@@ -120,7 +120,7 @@ def test_intervention_penalty_is_charged_in_the_buffer_not_the_logs(grid_cache, 
         "train.buffer_action=nominal",
         f"train.intervention_penalty={c}",
     )
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
     trainer.filter = rec = _Recorder(random_filter(trainer))
     env_rewards = _record_env_rewards(trainer)
     trainer.run()
@@ -135,7 +135,9 @@ def test_intervention_penalty_is_charged_in_the_buffer_not_the_logs(grid_cache, 
     steps = sum(int(row["episode_steps"]) for row in rows)
     assert steps > 0 and logged == pytest.approx(r[:steps].sum(), rel=1e-9)
     with pytest.raises(ValueError, match="intervention_penalty must be a number >= 0"):
-        Trainer({**cfg, "train": {**cfg["train"], "intervention_penalty": -1}}, tmp_path / "x")
+        Trainer.from_config(
+            {**cfg, "train": {**cfg["train"], "intervention_penalty": -1}}, tmp_path / "x"
+        )
 
 
 def test_buffer_both_stores_the_executed_and_the_changed_nominal_transition(grid_cache, tmp_path):
@@ -146,7 +148,7 @@ def test_buffer_both_stores_the_executed_and_the_changed_nominal_transition(grid
         "train.buffer_action=both",
         f"train.intervention_penalty={c}",
     )
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
     assert trainer.buffer.capacity == 300  # two transitions a step at most, none overwritten
     trainer.filter = rec = _Recorder(random_filter(trainer))
     env_rewards = _record_env_rewards(trainer)
@@ -166,7 +168,7 @@ def test_buffer_both_stores_the_executed_and_the_changed_nominal_transition(grid
 
 def test_resume_after_an_interruption_gives_the_uninterrupted_run(grid_cache, tmp_path):
     cfg = tiny_config(grid_cache, "train.checkpoint_every=1000")  # only the end / signal ones
-    full = Trainer(cfg, tmp_path / "full")
+    full = Trainer.from_config(cfg, tmp_path / "full")
     random_filter(full)  # one that intervenes and falls back, so its statistics are checked too
     full.run()
 
@@ -175,12 +177,12 @@ def test_resume_after_an_interruption_gives_the_uninterrupted_run(grid_cache, tm
             os.kill(os.getpid(), signal.SIGINT)
 
     part = tmp_path / "part"
-    first = Trainer(cfg, part)
+    first = Trainer.from_config(cfg, part)
     random_filter(first)
     s1 = first.run(callback=interrupt)
     assert s1["interrupted"] == "SIGINT" and s1["steps"] == 170 and not s1["finished"]
     assert not (part / "actor.pt").exists()
-    resumed = Trainer({**cfg, "resume": True}, part)
+    resumed = Trainer.from_config({**cfg, "resume": True}, part)
     random_filter(resumed)
     s2 = resumed.run(resume=True)
     assert s2["finished"] and s2["steps"] == 300
@@ -232,7 +234,7 @@ def test_no_reset_method_chains_episodes(grid_cache, tmp_path):
 
 def test_observe_time_reaches_the_agent_and_its_buffer(grid_cache, tmp_path):
     cfg = tiny_config(grid_cache, "train.total_steps=120", "env.observe_time=true")
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
     trainer.run()
     obs = trainer.buffer.obs[:120]
     assert obs.shape == (120, 7)
@@ -274,9 +276,46 @@ def test_unknown_env_key_and_bad_values_raise(grid_cache, tmp_path):
     with pytest.raises(ValueError, match="value.path"):
         c = tiny_config(grid_cache)
         APP.run({**c, "value": {"source": "neural", "path": None}}, tmp_path)
+    # an older run config's env.problem naming other dynamics than the run's problem
     with pytest.raises(ValueError, match="different dynamics"):
         c = tiny_config(grid_cache, "problem.dynamics.gear=5.0")
-        APP.run(c, tmp_path)
+        APP.run({**c, "env": {**c["env"], "problem": "cartpole"}}, tmp_path)
+
+
+def test_the_env_simulates_the_runs_own_problem(grid_cache, tmp_path):
+    """One problem node: the env's MuJoCo model and sets are the filter's problem's."""
+    cfg = tiny_config(grid_cache, "problem.dynamics.gear=5.0", method="sac")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
+    assert trainer.env.problem is trainer.settings.problem
+    assert trainer.env.params.gear == 5.0
+    assert "problem" not in cfg["env"]
+    # an older run config with its env.problem copy (same dynamics) still builds
+    old = tiny_config(grid_cache, method="sac")
+    old["env"] = {**old["env"], "problem": "cartpole"}
+    assert Trainer.from_config(old, tmp_path / "old").env.params.gear == 10.0
+
+
+def test_a_run_built_in_python_trains_and_records_itself(grid_cache, tmp_path):
+    """The typed path: an AgentRun from objects, a value passed in, no config dict."""
+    import dataclasses
+
+    cfg = tiny_config(grid_cache, "train.total_steps=120")
+    built = Trainer.from_config(cfg, tmp_path / "a")
+    run = dataclasses.replace(built.settings, config=None)
+    trainer = Trainer(run, tmp_path / "b", built.filter.value_fn, "the same grid")
+    summary = trainer.run()
+    assert summary["steps"] == 120 and "the same grid" in summary["filter"]
+    record = trainer.cfg
+    assert record["method"] == {"name": "sac_cbf", "filter": True}
+    assert record["train"]["total_steps"] == 120 and record["agent"]["hidden"] == [32, 32]
+    # its actor.pt loads like an app's (the agent node comes from the record)
+    from deepra.agents.evaluate import load_actor
+
+    assert load_actor(tmp_path / "b" / "actor.pt", 5, 1).net[0].in_features == 5
+    with pytest.raises(TypeError, match="Trainer.from_config"):
+        Trainer(cfg, tmp_path / "c")
+    with pytest.raises(ValueError, match="needs a value function"):
+        Trainer(run, tmp_path / "d")
 
 
 def test_target_distance_per_coordinate():
@@ -301,7 +340,7 @@ def test_neural_value_hook_filters_with_a_saved_network(grid_cache, tmp_path):
     net = nv.build_network(cfg["problem"], model_cfg)
     path = nv.NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
     cfg["value"] = {"source": "neural", "path": str(path)}
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer.from_config(cfg, tmp_path / "run")
     assert isinstance(trainer.filter.value_fn, nv.NeuralValue)
     assert trainer.filter_info.startswith("avoid value from neural")
     assert trainer.run()["steps"] == 120
@@ -309,7 +348,7 @@ def test_neural_value_hook_filters_with_a_saved_network(grid_cache, tmp_path):
     other = tiny_config(grid_cache, "train.total_steps=120", method="sac_racbf")
     other["value"] = cfg["value"]
     with pytest.raises(ValueError, match="mode"):
-        Trainer(other, tmp_path / "run2")
+        Trainer.from_config(other, tmp_path / "run2")
 
 
 def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
@@ -319,13 +358,17 @@ def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
     from deepra.value import ShiftedValue
 
     cfg = tiny_config(grid_cache, method="sac_racbf")
-    plain = Trainer(cfg, tmp_path / "plain").filter.value_fn
+    plain = Trainer.from_config(cfg, tmp_path / "plain").filter.value_fn
     assert isinstance(plain, GridValue)
     assert isinstance(
-        Trainer({**cfg, "value": {**cfg["value"], "delta": 0}}, tmp_path / "z").filter.value_fn,
+        Trainer.from_config(
+            {**cfg, "value": {**cfg["value"], "delta": 0}}, tmp_path / "z"
+        ).filter.value_fn,
         GridValue,
     )
-    shifted_trainer = Trainer({**cfg, "value": {**cfg["value"], "delta": 0.05}}, tmp_path / "s")
+    shifted_trainer = Trainer.from_config(
+        {**cfg, "value": {**cfg["value"], "delta": 0.05}}, tmp_path / "s"
+    )
     shifted = shifted_trainer.filter.value_fn
     assert isinstance(shifted, ShiftedValue) and shifted.base.horizon == plain.horizon
     assert "V - 0.05" in shifted_trainer.filter_info
@@ -334,4 +377,4 @@ def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
     assert v1 == pytest.approx(v0 - 0.05) and vt1 == vt0
     np.testing.assert_array_equal(g1, g0)
     with pytest.raises(ValueError, match="value.delta must be a number"):
-        Trainer({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")
+        Trainer.from_config({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")

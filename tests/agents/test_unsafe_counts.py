@@ -56,7 +56,7 @@ def _config(grid_cache):
 
 def test_training_counts_every_unsafe_step_of_an_episode(grid_cache, tmp_path, monkeypatch):
     _flag_unsafe_steps(monkeypatch)
-    trainer = Trainer(_config(grid_cache), tmp_path / "run")
+    trainer = Trainer.from_config(_config(grid_cache), tmp_path / "run")
     summary = trainer.run()
     with (tmp_path / "run" / "episodes.csv").open(newline="") as fh:
         rows = list(csv.DictReader(fh))

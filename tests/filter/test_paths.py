@@ -3,8 +3,6 @@ filter's settings come from one place (:class:`FilterSettings`)."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -102,15 +100,14 @@ def test_the_apps_filter_nodes_build(app):
 def test_the_rollouts_filter_node_builds_once_per_swept_value():
     cfg = dict(app_config("filter_rollouts")["filter"])
     one = {**cfg, "alpha": cfg["alpha"][0], "margin": cfg["margin"][0]}
-    one["value_shift"] = 0.05
     s = FilterSettings.from_config(one)
     dyn, gv, _ = _random_cartpole_grid_value(0)
-    filt = SafetyFilter.from_settings(s, dyn, gv)
-    assert isinstance(filt.value_fn, ShiftedValue) and filt.value_fn.delta == 0.05
-    assert (
-        SafetyFilter.from_settings(dataclasses.replace(s, value_shift=0.0), dyn, gv).value_fn is gv
-    )
-    with pytest.raises(ValueError, match=r"filter\.(alpha|margin|value_shift) must be a number"):
+    # the filter runs on the value it is given; a level is the value's (ShiftedValue)
+    assert SafetyFilter.from_settings(s, dyn, gv).value_fn is gv
+    shifted = SafetyFilter.from_settings(s, dyn, ShiftedValue(gv, 0.05)).value_fn
+    x = torch.zeros(1, 4, dtype=torch.float64)
+    torch.testing.assert_close(shifted.value(x, -1.0), gv.value(x, -1.0) - 0.05)
+    with pytest.raises(ValueError, match=r"filter\.(alpha|margin) must be a number"):
         FilterSettings.from_config(cfg)  # the sweep's lists are not one filter's settings
 
 
@@ -131,7 +128,7 @@ BASE = {"alpha": 5.0, "margin": 0.1, "solver": "closed_form"}
         ({**BASE, "lookahead_dt": 0.01, "fallback_candidates": 2.5}, "fallback_candidates"),
         ({**BASE, "fallback_candidates": 9}, "needs lookahead_dt"),
         ({**BASE, "solver": "qp"}, "solver"),
-        ({**BASE, "value_shift": float("nan")}, "value_shift"),
+        ({**BASE, "value_shift": 0.05}, "value_shift is now value.delta"),
     ],
 )
 def test_bad_filter_configs_name_the_key(cfg, match):

@@ -71,19 +71,22 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     torch.manual_seed(0)
     net = build_network(cfg["problem"], model_cfg)
     path = NeuralValue(net).save(tmp_path / "value.pt", cfg["problem"])
-    # a negative delta lifts the untrained network's values, so safe starts exist
+    # a negative level lifts the untrained network's values, so safe starts exist; the
+    # starts are drawn from the unshifted value, at start_level
     cfg["value"] = {"source": "neural", "path": str(path), "delta": -0.5}
+    cfg["rollouts"]["start_level"] = -0.5
     rows = load_experiment("filter_rollouts").run(cfg, tmp_path / "out", ROOT)
     assert [r["filtered"] for r in rows] == [True, False]
     assert all(r["rollouts"] == 3 for r in rows)
-    assert rows[0]["grid"].startswith("neural") and "delta -0.5" in rows[0]["grid"]
+    assert rows[0]["grid"].startswith("neural") and "delta 0)" in rows[0]["grid"]
+    assert all(r["delta"] == -0.5 and r["start_level"] == -0.5 for r in rows)
     # starts.csv: one row per start and configuration, its flags adding up to the counts
     import csv
 
     with (tmp_path / "out" / "starts.csv").open() as fh:
         starts = list(csv.DictReader(fh))
     assert len(starts) == 6 and {"x", "theta", "xdot", "thetadot"} <= set(starts[0])
-    assert all(float(s["value"]) >= 0.0 for s in starts)  # drawn from V - delta >= 0
+    assert all(float(s["value"]) >= -0.5 for s in starts)  # drawn from V >= start_level
     for r in rows:
         mine = [s for s in starts if s["filtered"] == str(r["filtered"])]
         assert sum(s["failed"] == "True" for s in mine) == r["failures"]
@@ -91,7 +94,42 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
     with pytest.raises(ValueError, match="no network file"):
         load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)
-    # a grid value is shifted by the swept filter.value_shift, not by value.delta
-    cfg["value"] = {"source": "grid", "path": None, "delta": 0.05}
-    with pytest.raises(ValueError, match="filter.value_shift"):
-        load_experiment("filter_rollouts").run(cfg, tmp_path / "out3", ROOT)
+    # the level has one name: the old filter.value_shift is refused and points to it
+    cfg["value"] = {"source": "grid", "path": None, "delta": [0.0, 0.05]}
+    with pytest.raises(ValueError, match="value_shift is now value.delta"):
+        bad = {**cfg, "filter": {**cfg["filter"], "value_shift": [0.05]}}
+        load_experiment("filter_rollouts").run(bad, tmp_path / "out3", ROOT)
+    with pytest.raises(ValueError, match="value.delta must be a number"):
+        bad = {**cfg, "value": {**cfg["value"], "delta": ["big"]}}
+        load_experiment("filter_rollouts").run(bad, tmp_path / "out4", ROOT)
+
+
+def test_the_app_sweeps_grid_levels_from_the_same_unshifted_starts(tmp_path):
+    """``value.delta`` as a list: one run per level on V - delta; the starts are drawn
+    from the unshifted V (they cover {V >= 0}, so some start below the level)."""
+    import csv
+
+    from reference import load_experiment
+
+    cfg = app_config(
+        "filter_rollouts",
+        [
+            "problem=cartpole_demo",
+            "rollouts.n=20",
+            "rollouts.policies=[toward_failure]",
+            "rollouts.unfiltered=false",
+            "progress=false",
+            "value.delta=[0,0.05]",
+        ],
+    )
+    rows = load_experiment("filter_rollouts").run(cfg, tmp_path / "out", ROOT)
+    assert [r["delta"] for r in rows] == [0.0, 0.05]
+    assert all(r["start_level"] == 0.0 for r in rows)
+    with (tmp_path / "out" / "starts.csv").open() as fh:
+        starts = list(csv.DictReader(fh))
+    assert {s["delta"] for s in starts} == {"0.0", "0.05"}
+    assert all(float(s["value"]) >= 0.0 for s in starts)
+    # the filter's value at each start is V - delta: the lowest it saw is at most that
+    for r in rows:
+        mine = [float(s["value"]) for s in starts if float(s["delta"]) == r["delta"]]
+        assert r["min_value"] <= min(mine) - r["delta"] + 1e-9
