@@ -13,11 +13,16 @@ from pathlib import Path
 from typing import Any
 
 from deepra.config import resolve_path
+from deepra.problem import ReachAvoidProblem
 
 VALUE_SOURCES = ("grid", "neural")
 
 
-def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any, str]:
+def load_value(
+    cfg: Mapping[str, Any],
+    base_dir: str | os.PathLike,
+    problem: ReachAvoidProblem | None = None,
+) -> tuple[Any, str]:
     """The value function an app config names in its ``value`` node, and where it came from.
 
     ``value.source``: ``grid``, the grid solution of ``cfg["problem"]`` (solved or loaded
@@ -28,7 +33,8 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
 
     ``value.delta`` is the one name for the level an app's value is shifted by
     (conf/value_source/): the filter keeps ``V >= delta``. experiments/filter_rollouts.py
-    takes a list of them, calling this once per level.
+    takes a list of them, calling this once per level. ``problem``: the one the app already
+    built from ``cfg["problem"]``, passed down instead of built again.
     """
     vcfg, pcfg = cfg["value"], cfg["problem"]
     source, delta = vcfg.get("source"), vcfg.get("delta")
@@ -37,7 +43,7 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
     if source == "grid":
         from deepra.grid.io import solve_from_config
 
-        value, path, cached = solve_from_config(cfg, Path(base_dir))
+        value, path, cached = solve_from_config(cfg, Path(base_dir), problem=problem)
         where = f"grid {path} ({'cached' if cached else 'solved now'})"
         end = value.metadata.get("dense_end")
         if end:
@@ -56,6 +62,6 @@ def load_value(cfg: Mapping[str, Any], base_dir: str | os.PathLike) -> tuple[Any
         from deepra.neural.value import NeuralValue
 
         path = resolve_path(vcfg["path"], base_dir)
-        value = NeuralValue.load(path, problem=pcfg, delta=delta)
+        value = NeuralValue.load(path, problem=problem or pcfg, delta=delta)
         return value, f"neural {path} (delta {value.delta:g})"
     raise ValueError(f"value.source must be one of {VALUE_SOURCES}, got {source!r}")

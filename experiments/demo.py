@@ -299,7 +299,7 @@ def run(
 
     # 1. The value: the cached grid solution, as every app gets it.
     t0 = time.perf_counter()
-    value, path, cached = solve_from_config(plain, base_dir)
+    value, path, cached = solve_from_config(plain, base_dir, problem=problem)
     solve_s = time.perf_counter() - t0
     how = "cached" if cached else f"solved in {solve_s:.0f} s"
     _log(f"{name}: {value!r}, {how}: {path}")

@@ -248,7 +248,7 @@ def run(
     neural = vcfg.get("source") == "neural"
 
     def load_at(d: float | None) -> Any:
-        return load_value({**plain, "value": {**vcfg, "delta": d}}, base_dir)
+        return load_value({**plain, "value": {**vcfg, "delta": d}}, base_dir, problem)
 
     value, path = load_at(0.0 if neural else None)
     own = load_at(None)[0].delta if neural else 0.0  # the value's own level

@@ -99,8 +99,9 @@ def evaluate(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
     # one problem: the env simulates the one whose value the filter uses
-    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem_from_config(cfg["problem"]))
-    filt = build_filter(cfg, base_dir)[0] if bool(cfg["method"]["filter"]) else None
+    problem = problem_from_config(cfg["problem"])
+    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
+    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
     space = env.action_space
     actor = load_actor(
         actor_path, env.observation_space.shape[0], space.shape[0], space.low, space.high

@@ -76,7 +76,7 @@ from deepra.agents.sac import SAC
 from deepra.checkpoint import atomic_torch_save, stop_on_signals
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter import FilterSettings, SafetyFilter
-from deepra.problem import problem_from_config
+from deepra.problem import ReachAvoidProblem, problem_from_config
 from deepra.sets import Box
 from deepra.sources import load_value
 from deepra.value import ValueFunction
@@ -97,12 +97,15 @@ __all__ = [
 
 
 # --- the value function and the filter ----------------------------------------------------------
-def build_filter(cfg: Mapping[str, Any], base_dir: Path) -> tuple[SafetyFilter, str]:
+def build_filter(
+    cfg: Mapping[str, Any], base_dir: Path, problem: ReachAvoidProblem | None = None
+) -> tuple[SafetyFilter, str]:
     """The filter a run config names: its settings (checked before the value is solved or
-    loaded) over the value of ``cfg["value"]``; and a line saying where the value came from."""
+    loaded) over the value of ``cfg["value"]`` for ``problem`` (default: built from
+    ``cfg["problem"]``); and a line saying where the value came from."""
     settings = FilterSettings.from_config(cfg["filter"])
-    problem = problem_from_config(cfg["problem"])
-    value, where = load_value(cfg, base_dir)
+    problem = problem if problem is not None else problem_from_config(cfg["problem"])
+    value, where = load_value(cfg, base_dir, problem)
     return SafetyFilter.from_settings(
         settings, problem.dynamics, value
     ), f"{problem.mode.value} value from {where}"
@@ -200,7 +203,8 @@ class Trainer:
         run = AgentRun.from_config(cfg)
         value, where = None, ""
         if run.filter is not None:
-            value, where = load_value(run.config, Path(base_dir) if base_dir else Path.cwd())
+            base = Path(base_dir) if base_dir else Path.cwd()
+            value, where = load_value(run.config, base, run.problem)
         return cls(run, output_dir, value, where)
 
     # --- checkpoints ----------------------------------------------------------------------------

@@ -279,10 +279,15 @@ class GridSolve:
 
     @classmethod
     def from_config(
-        cls, cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
+        cls,
+        cfg: Mapping[str, Any],
+        base_dir: str | os.PathLike,
+        progress: bool | None = None,
+        problem: ReachAvoidProblem | None = None,
     ) -> GridSolve:
         """From an app config: its ``problem`` (with a ``grid`` node), ``solver``,
-        ``n_times``, ``dense_end`` (optional) and ``cache_dir`` (relative to ``base_dir``)."""
+        ``n_times``, ``dense_end`` (optional) and ``cache_dir`` (relative to ``base_dir``).
+        ``problem``: the one the app already built from that node (else built here)."""
         from dataclasses import fields
 
         from deepra.config import check_keys, resolve_path
@@ -292,7 +297,7 @@ class GridSolve:
             raise ValueError(
                 "the problem config needs a 'grid' node (lo, hi, shape, periodic_dims, ...)"
             )
-        problem = problem_from_config(pcfg)
+        problem = problem if problem is not None else problem_from_config(pcfg)
         check_keys(cfg["solver"], {f.name for f in fields(SolverSettings)}, "solver")
         show = bool(cfg.get("progress", True)) if progress is None else progress
         return cls(
@@ -319,8 +324,11 @@ class GridSolve:
 
 
 def solve_from_config(
-    cfg: Mapping[str, Any], base_dir: str | os.PathLike, progress: bool | None = None
+    cfg: Mapping[str, Any],
+    base_dir: str | os.PathLike,
+    progress: bool | None = None,
+    problem: ReachAvoidProblem | None = None,
 ) -> tuple[GridValue, Path, bool]:
     """The cached grid value an app config names (:meth:`GridSolve.from_config`), as
     ``experiments/solve_grid.py`` solves it, so every app shares one cache entry."""
-    return GridSolve.from_config(cfg, base_dir, progress).run()
+    return GridSolve.from_config(cfg, base_dir, progress, problem).run()
