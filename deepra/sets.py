@@ -158,6 +158,48 @@ class Box(Set):
 
 
 @dataclass(frozen=True)
+class Ball(Set):
+    """``|x[dims] - centre| <= radius`` (Euclidean) in the listed coordinates, any value in
+    the others: a disc in the plane of two coordinates is a cylinder in the full state, as
+    the collision set of DeepReach's Air3D. The value is ``radius - |x[dims] - centre|``,
+    the Euclidean signed distance, positive inside like :class:`Box`'s. ``dims`` must not be periodic coordinates (their distance is not Euclidean)."""
+
+    dims: tuple[int, ...]
+    centre: tuple[float, ...]
+    radius: float
+
+    def __post_init__(self) -> None:
+        dims = tuple(int(i) for i in self.dims)
+        centre = tuple(parse_number(v) for v in self.centre)
+        radius = parse_number(self.radius)
+        if not dims or len(set(dims)) != len(dims) or min(dims) < 0:
+            raise ValueError(f"Ball dims must be distinct coordinate indices, got {self.dims}")
+        if len(centre) != len(dims) or any(c is None or not math.isfinite(c) for c in centre):
+            raise ValueError(f"Ball centre must be {len(dims)} finite numbers, got {self.centre}")
+        if radius is None or not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"Ball radius must be finite and > 0, got {self.radius}")
+        object.__setattr__(self, "dims", dims)
+        object.__setattr__(self, "centre", centre)
+        object.__setattr__(self, "radius", radius)
+
+    def signed_distance(self, x: Tensor) -> Tensor:
+        if x.shape[-1] <= max(self.dims):
+            raise ValueError(
+                f"Ball over coordinates {list(self.dims)} got states of shape {tuple(x.shape)}"
+            )
+        c = torch.as_tensor(self.centre, dtype=x.dtype, device=x.device)
+        return self.radius - torch.linalg.vector_norm(x[..., list(self.dims)] - c, dim=-1)
+
+    def to_config(self) -> dict:
+        return {
+            "type": "ball",
+            "dims": list(self.dims),
+            "centre": list(self.centre),
+            "radius": self.radius,
+        }
+
+
+@dataclass(frozen=True)
 class Union(Set):
     parts: tuple[Set, ...] = field(default_factory=tuple)
 
@@ -191,7 +233,7 @@ class Complement(Set):
 
 
 def set_from_config(cfg: Mapping[str, Any], periodic: Sequence[int] = ()) -> Set:
-    """Build a set from a config tree (``type: box | union | intersection | complement``).
+    """Build a set from a config tree (``type: box | ball | union | intersection | complement``).
 
     ``periodic`` is the dynamics' periodic coordinates, used by boxes that do not list
     their own.
@@ -200,6 +242,7 @@ def set_from_config(cfg: Mapping[str, Any], periodic: Sequence[int] = ()) -> Set
     kind = cfg.pop("type", None)
     allowed = {
         "box": {"lo", "hi", "periodic", "scale"},
+        "ball": {"dims", "centre", "radius"},
         "union": {"sets"},
         "intersection": {"sets"},
         "complement": {"set"},
@@ -219,6 +262,16 @@ def set_from_config(cfg: Mapping[str, Any], periodic: Sequence[int] = ()) -> Set
             tuple(cfg.get("periodic", periodic)),
             None if scale is None else tuple(scale),
         )
+    if kind == "ball":
+        missing = {"dims", "centre", "radius"} - set(cfg)
+        if missing:
+            raise ValueError(f"a ball set needs {sorted(missing)}")
+        if set(cfg["dims"]) & set(periodic):
+            raise ValueError(
+                f"a ball set's dims {list(cfg['dims'])} include periodic coordinates "
+                f"{list(periodic)}; its distance is Euclidean"
+            )
+        return Ball(tuple(cfg["dims"]), tuple(cfg["centre"]), cfg["radius"])
     if kind == "complement":
         return Complement(set_from_config(cfg["set"], periodic))
     parts = tuple(set_from_config(c, periodic) for c in cfg.get("sets", ()))

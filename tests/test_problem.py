@@ -117,7 +117,7 @@ def test_problem_constructor_checks():
             r"unknown key\(s\) \['mass'\] for dynamics 'cartpole'",
         ),
         (dict(dynamics={"name": "cartpole", "cart_mass": -1.0}), "cart_mass must be positive"),
-        (dict(target={"type": "ball"}), "target: unknown set type 'ball'"),
+        (dict(target={"type": "sphere"}), "target: unknown set type 'sphere'"),
         (
             dict(failure={"type": "box", "lo": [0], "hi": [1], "x": 1}),
             r"failure: unknown key\(s\) \['x'\]",

@@ -236,7 +236,7 @@ def test_set_from_config_box_keeps_its_own_periodic_list():
     [
         ({"type": "box", "lo": [0], "hi": [1], "colour": "red"}, r"unknown key\(s\) \['colour'\]"),
         ({"type": "union", "sets": [], "extra": 1}, r"unknown key\(s\) \['extra'\]"),
-        ({"type": "ball", "centre": [0], "radius": 1}, "unknown set type 'ball'"),
+        ({"type": "sphere", "centre": [0], "radius": 1}, "unknown set type 'sphere'"),
         ({"lo": [0], "hi": [1]}, "unknown set type None"),
         ({"type": "box", "lo": [0]}, "needs both 'lo' and 'hi'"),
         ({"type": "union", "sets": []}, "non-empty 'sets'"),
@@ -319,3 +319,28 @@ def test_box_scale_weights_each_face_distance_and_keeps_the_set():
     for bad in ((1.0,), (1.0, 0.0), (1.0, -2.0), (1.0, math.inf)):
         with pytest.raises(ValueError, match="scale must be 2 finite positive"):
             Box(lo, hi, scale=bad)
+
+
+def test_ball_is_a_euclidean_cylinder_in_its_coordinates():
+    from deepra.envs.scalar_sets import compile_set
+    from deepra.sets import Ball
+
+    b = Ball((0, 2), (1.0, -1.0), 0.5)
+    x = torch.tensor([[1.0, 7.0, -1.0], [1.3, -3.0, -0.6], [2.0, 0.0, -1.0]], dtype=torch.float64)
+    # radius - |(x0, x2) - centre|: inside, on the surface, outside; x1 plays no part
+    torch.testing.assert_close(b(x), torch.tensor([0.5, 0.0, -0.5], dtype=torch.float64))
+    assert b.contains(x).tolist() == [True, True, False]
+    assert set_from_config(b.to_config()) == b
+    scalar = compile_set(~b)
+    for z in x.tolist():
+        assert scalar(z) == pytest.approx(-b(torch.tensor([z], dtype=torch.float64)).item())
+    with pytest.raises(ValueError, match="radius"):
+        Ball((0,), (0.0,), 0.0)
+    with pytest.raises(ValueError, match="centre"):
+        Ball((0, 1), (0.0,), 1.0)
+    with pytest.raises(ValueError, match="periodic"):
+        set_from_config({"type": "ball", "dims": [1], "centre": [0], "radius": 1}, periodic=(1,))
+    with pytest.raises(ValueError, match="needs"):
+        set_from_config({"type": "ball", "dims": [0], "radius": 1})
+    with pytest.raises(ValueError, match="shape"):
+        b(torch.zeros(3, 2))

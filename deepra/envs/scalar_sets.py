@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-from deepra.sets import Box, Complement, Intersection, Set, Union
+from deepra.sets import Ball, Box, Complement, Intersection, Set, Union
 
 ScalarFn = Callable[[Sequence[float]], float]
 
@@ -19,6 +19,9 @@ def compile_set(s: Set) -> ScalarFn:
     """``z -> s.signed_distance(z)`` for one state given as a sequence of floats."""
     if isinstance(s, Box):
         return _box(s)
+    if isinstance(s, Ball):
+        pairs, r = tuple(zip(s.dims, s.centre, strict=True)), s.radius
+        return lambda z: r - math.sqrt(sum((z[i] - c) ** 2 for i, c in pairs))
     if isinstance(s, Complement):
         inner = compile_set(s.inner)
         return lambda z: -inner(z)

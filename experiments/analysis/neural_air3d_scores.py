@@ -1,0 +1,113 @@
+"""Air3D scores of learned values against the 101^3 grid truth, on the truth's own nodes.
+
+DeepReach scores Air3D by the backward reachable tube, the *unsafe* set ``{V < 0}``: on this
+problem the safe set is most of the box, so its IoU is near 1 for almost any answer. Both are
+given, per time and as a mean over the truth's stored slices (t = 0 excluded: there every
+value is the exact terminal one):
+
+* ``iou_brt``: Jaccard index of ``{V < 0}`` (DeepReach's and the published reruns' figure);
+* ``iou_safe``: Jaccard index of ``{V >= 0}``;
+* ``false_safe``: share of the box with ``V_learned >= 0 > V_true``; ``false_safe_of_learned``:
+  the same as a share of the learned safe set;
+* ``false_unsafe``: share of the box with ``V_learned < 0 <= V_true``.
+
+    python -m experiments.analysis.neural_air3d_scores NAME=value.pt [...] --out DIR
+
+Writes ``<out>/scores.json``, ``.csv`` and ``.md``; the grid comes from the cache
+(``experiments/solve_grid.py problem=air3d`` first).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+from experiments.analysis.common import (
+    REPO_ROOT,
+    add_base_dir,
+    chunked_values,
+    load_cached_grid,
+    named_paths,
+    parser,
+)
+
+TIMES = (-0.25, -0.5, -0.75, -1.0)
+
+
+def scores(learned: torch.Tensor, truth: torch.Tensor) -> dict[str, float]:
+    """The set scores of two value arrays on the same nodes."""
+    ls, ts = learned >= 0, truth >= 0
+    n = truth.numel()
+
+    def iou(a: torch.Tensor, b: torch.Tensor) -> float:
+        union = int((a | b).sum())
+        return float((a & b).sum()) / union if union else 1.0
+
+    fs = int((ls & ~ts).sum())
+    return {
+        "iou_brt": iou(~ls, ~ts),
+        "iou_safe": iou(ls, ts),
+        "false_safe": fs / n,
+        "false_safe_of_learned": fs / max(int(ls.sum()), 1),
+        "false_unsafe": int((~ls & ts).sum()) / n,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = parser(__doc__)
+    p.add_argument("networks", nargs="+", metavar="NAME=PATH")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    add_base_dir(p)
+    args = p.parse_args(argv)
+    sys.path.insert(0, str(REPO_ROOT / "experiments"))  # the user's module with Air3D
+    from deepra.neural.value import NeuralValue
+
+    truth = load_cached_grid("air3d", args.base_dir)
+    nodes = truth.grid.states(torch.float64).reshape(-1, 3)
+    slices = [float(t) for t in truth.times.tolist() if t < 0]
+    rows = []
+    for name, path in named_paths(args.networks):
+        net = NeuralValue.load(path)
+        for t in sorted(set(slices) | set(TIMES)):
+            v_true = chunked_values(truth, nodes, t)
+            v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)
+            rows.append({"network": name, "t": t, **scores(v_net, v_true)})
+    keys = [k for k in rows[0] if k not in ("network", "t")]
+    summary = {}
+    for name, _ in named_paths(args.networks):
+        mine = [r for r in rows if r["network"] == name]
+        summary[name] = {
+            "reference": "air3d grid 101^3 (deepra's WENO5 solver), its nodes",
+            "per_time": {f"{r['t']:g}": {k: r[k] for k in keys} for r in mine if r["t"] in TIMES},
+            "mean_over_slices": {
+                k: sum(r[k] for r in mine if r["t"] in slices) / len(slices) for k in keys
+            },
+        }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "scores.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with (args.out / "scores.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["network", "t", *keys])
+        w.writeheader()
+        w.writerows(rows)
+    head = "| network | t | " + " | ".join(keys) + " |"
+    lines = [head, "|" + "---|" * (len(keys) + 2)]
+    for r in rows:
+        if r["t"] in TIMES:
+            vals = " | ".join(
+                f"{100 * r[k]:.2f} %" if "false" in k else f"{r[k]:.4f}" for k in keys
+            )
+            lines.append(f"| {r['network']} | {r['t']:g} | {vals} |")
+    for name, s in summary.items():
+        m = s["mean_over_slices"]
+        vals = " | ".join(f"{100 * m[k]:.2f} %" if "false" in k else f"{m[k]:.4f}" for k in keys)
+        lines.append(f"| {name} | mean over slices | {vals} |")
+    (args.out / "scores.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
