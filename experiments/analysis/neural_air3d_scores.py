@@ -13,7 +13,14 @@ value is the exact terminal one):
 
     python -m experiments.analysis.neural_air3d_scores NAME=value.pt [...] --out DIR
 
-Writes ``<out>/scores.json``, ``.csv`` and ``.md``; the grid comes from the cache
+A ``NAME=PATH`` may also be a grid artifact (a coarser solve, say): it is scored the same way.
+With ``--plot`` the BRT IoU per time and row goes to ``<out>/scores.png``.
+
+Writes ``<out>/scores.json``, ``.csv`` and ``.md``, and ``<out>/summary.json`` for the first
+network named: ``reference``, ``iou`` (of the BRT, per time), ``iou_mean``, ``iou_full_horizon``
+(mean over the stored slices), ``false_safe`` (mean over the four times), ``train_minutes``,
+``threads`` and ``seeds`` (from the ``summary.json`` and the ``.hydra/config.yaml`` that
+train_value wrote beside the network, or a ``config.yaml`` copied there). The grid comes from the cache
 (``experiments/solve_grid.py problem=air3d`` first).
 """
 
@@ -57,21 +64,53 @@ def scores(learned: torch.Tensor, truth: torch.Tensor) -> dict[str, float]:
     }
 
 
+def _load(path: Path):
+    """A network file or a grid artifact, by its format tag."""
+    from deepra.grid.io import load
+    from deepra.neural.value import NeuralValue
+
+    tag = torch.load(path, mmap=True, weights_only=True).get("format")
+    return load(path) if tag == "deepra.grid_value" else NeuralValue.load(path)
+
+
+def _plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(r["network"] for r in rows))
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    width = 0.8 / len(names)
+    for i, name in enumerate(names):
+        mine = [r for r in rows if r["network"] == name and r["t"] in TIMES]
+        xs = [TIMES.index(r["t"]) + i * width for r in mine]
+        ax.bar(xs, [r["iou_brt"] for r in mine], width, label=name)
+    ax.axhline(0.95, color="k", ls="--", lw=0.8, label="target 0.95")
+    ax.set_xticks([k + 0.4 - width / 2 for k in range(len(TIMES))], [f"t = {t:g} s" for t in TIMES])
+    ax.set_ylabel("IoU of the BRT {V < 0}")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title("Air3D: learned values against the 101^3 grid")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = parser(__doc__)
     p.add_argument("networks", nargs="+", metavar="NAME=PATH")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--plot", action="store_true", help="also write <out>/scores.png")
     add_base_dir(p)
     args = p.parse_args(argv)
     sys.path.insert(0, str(REPO_ROOT / "experiments"))  # the user's module with Air3D
-    from deepra.neural.value import NeuralValue
-
     truth = load_cached_grid("air3d", args.base_dir)
     nodes = truth.grid.states(torch.float64).reshape(-1, 3)
     slices = [float(t) for t in truth.times.tolist() if t < 0]
     rows = []
     for name, path in named_paths(args.networks):
-        net = NeuralValue.load(path)
+        net = _load(path)
         for t in sorted(set(slices) | set(TIMES)):
             v_true = chunked_values(truth, nodes, t)
             v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)
@@ -89,6 +128,40 @@ def main(argv: list[str] | None = None) -> None:
         }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scores.json").write_text(json.dumps(summary, indent=2) + "\n")
+    name, path = named_paths(args.networks)[0]
+    head = summary[name]
+    run = path.parent / "summary.json"
+    trained = {}
+    for candidate in (run, path.parent / "train_summary.json"):
+        if candidate.is_file():
+            trained = json.loads(candidate.read_text())
+            break
+    seed = None
+    for hydra_cfg in (path.parent / ".hydra" / "config.yaml", path.parent / "config.yaml"):
+        if not hydra_cfg.is_file():
+            continue
+        from omegaconf import OmegaConf
+
+        seed = OmegaConf.load(hydra_cfg).neural.train.seed
+        break
+    (args.out / "summary.json").write_text(
+        json.dumps(
+            {
+                "network": str(path),
+                "reference": head["reference"],
+                "iou": {t: m["iou_brt"] for t, m in head["per_time"].items()},
+                "iou_mean": sum(m["iou_brt"] for m in head["per_time"].values()) / len(TIMES),
+                "iou_full_horizon": head["mean_over_slices"]["iou_brt"],
+                "false_safe": sum(m["false_safe"] for m in head["per_time"].values()) / len(TIMES),
+                "iou_safe_set_mean": head["mean_over_slices"]["iou_safe"],
+                "train_minutes": trained.get("train_seconds", float("nan")) / 60,
+                "threads": trained.get("threads"),
+                "seeds": [seed],
+            },
+            indent=2,
+        )
+        + "\n"
+    )
     with (args.out / "scores.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["network", "t", *keys])
         w.writeheader()
@@ -106,6 +179,8 @@ def main(argv: list[str] | None = None) -> None:
         vals = " | ".join(f"{100 * m[k]:.2f} %" if "false" in k else f"{m[k]:.4f}" for k in keys)
         lines.append(f"| {name} | mean over slices | {vals} |")
     (args.out / "scores.md").write_text("\n".join(lines) + "\n")
+    if args.plot:
+        _plot(rows, args.out / "scores.png")
     print("\n".join(lines))
 
 

@@ -1,0 +1,13 @@
+- problem=air3d
+- neural=small
+- neural.model.width=128
+- neural.model.boundary=construction
+- neural.model.terminal_decay=null
+- neural.sampling.batch_size=4000
+- neural.sampling.near_target_share=0
+- neural.train.iterations=6000
+- neural.curriculum.widen_iterations=2000
+- neural.train.threads=2
+- neural.train.eval_every=1000
+- neural.train.image_every=3000
+- neural.train.progress=false
