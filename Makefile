@@ -66,6 +66,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sac_speed.py
 	$(BIN)/python benchmarks/splice_memory.py
 	$(BIN)/python benchmarks/neural_di.py
+	$(BIN)/python benchmarks/neural_throughput.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check deepra tests experiments benchmarks

@@ -10,6 +10,10 @@
 #
 #   python experiments/train_value.py problem=cartpole neural=backup
 #
+# Faster, the same numbers up to float rounding (docs/neural.md, "Derivative routes and
+# throughput"): neural.loss.derivatives=reverse neural.train.compile=true, and on two idle
+# cores neural.train.threads=2 (2.5x the points/s; beside another job keep one thread).
+#
 # Every value lives in code (deepra/neural/recipes.py, preset "backup"); this file selects
 # it, and any key below overrides it.
 defaults:

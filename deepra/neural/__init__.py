@@ -5,6 +5,7 @@ a :class:`NeuralValue`, the same run as ``make train-value``.
 
 * :mod:`deepra.neural.model`: the network (periodic features, boundary by construction);
 * :mod:`deepra.neural.loss`: the variational-inequality residual and the boundary loss;
+* :mod:`deepra.neural.derivatives`: ``V``, ``V_t`` and ``grad V`` by four exact routes;
 * :mod:`deepra.neural.settings`: a run's settings; :mod:`deepra.neural.recipes`: the presets;
 * :mod:`deepra.neural.sampling`: the training states and times of each iteration;
 * :mod:`deepra.neural.trainer`: the loop, checkpoints, TensorBoard and :func:`train`;

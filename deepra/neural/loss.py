@@ -7,8 +7,10 @@ deadline, so ``V_t = -dV/dtau``), docs/reference.md's inequalities are
 * set and avoid: ``0 = min{g - V, V_t + H(x, grad V)}``,
 
 with ``H`` the problem dynamics' own Hamiltonian ``max_u min_d grad V . f``. The residual is
-the right-hand side; its L1 or L2 mean is the PDE loss. Derivatives come from autograd
-(``create_graph=True`` while training, so the loss can be differentiated again).
+the right-hand side; its L1 or L2 mean is the PDE loss. Derivatives come from
+:mod:`deepra.neural.derivatives` by the route ``derivatives`` names (autograd's double
+backward, or the SIREN's backward or tangent pass by hand, or ``torch.func.jvp``; all exact),
+with the graph to the parameters while training, so the loss can be differentiated again.
 
 ``boundary: loss`` networks also get DeepReach's boundary loss ``|V(x, 0) - V0(x)|`` with a
 weight adapted from the ratio of the two losses' parameter-gradient norms.
@@ -23,6 +25,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from deepra.neural.derivatives import ROUTES, Derivatives, derivatives
 from deepra.neural.model import ValueNetwork, dataclass_from_config, squash
 from deepra.problem import Mode, ReachAvoidProblem
 
@@ -52,8 +55,16 @@ class LossConfig:
     # backup: take each candidate's value as the min of the target and the target before it
     # (one refresh older), a pessimistic pair against the same bias, as TD3's clipped double Q
     pessimistic: bool = False
+    # how V's input derivatives are taken (deepra.neural.derivatives; the same numbers up to
+    # float rounding): autograd (double backward) | reverse | tangent | jvp
+    derivatives: str = "autograd"
 
     def __post_init__(self) -> None:
+        if self.derivatives not in ROUTES:
+            raise ValueError(
+                f"unknown loss derivatives {self.derivatives!r} (neural.loss.derivatives); "
+                f"expected one of {ROUTES}"
+            )
         if self.norm not in NORMS:
             raise ValueError(f"unknown loss norm {self.norm!r}; expected one of {NORMS}")
         if self.kind not in KINDS:
@@ -83,27 +94,6 @@ class LossConfig:
 
     def to_config(self) -> dict[str, Any]:
         return asdict(self)
-
-
-@dataclass(frozen=True)
-class Derivatives:
-    """``V``, ``dV/dt`` and ``grad_x V`` at a batch, shapes ``(N,)``, ``(N,)``, ``(N, n)``."""
-
-    value: Tensor
-    dvdt: Tensor
-    grad: Tensor
-
-
-def derivatives(model: ValueNetwork, x: Tensor, t: Tensor, create_graph: bool) -> Derivatives:
-    """``V`` and its exact derivatives in ``x`` and ``t`` (``tau = -t``) by autograd."""
-    x = x.detach().requires_grad_(True)
-    t = t.detach().requires_grad_(True)
-    with torch.enable_grad():
-        v = model(x, -t)
-        gx, gt = torch.autograd.grad(v.sum(), (x, t), create_graph=create_graph)
-    if not create_graph:
-        v = v.detach()
-    return Derivatives(v, gt, gx)
 
 
 def vi_residual(
@@ -149,6 +139,7 @@ def backup_target(
     dt: float,
     control: str = "vertices",
     older: ValueNetwork | None = None,
+    route: str = "autograd",
 ) -> Tensor:
     """One dynamic-programming step of the mode's value, from the target network.
 
@@ -159,13 +150,14 @@ def backup_target(
     gradient picks, see :class:`LossConfig`); with ``older`` (the target before the last
     refresh) each candidate's value is the smaller of the two networks'. At ``tau - h = 0``
     the exact terminal value (squashed like the network's) replaces the network, so the
-    boundary condition enters exactly for either parametrisation. Unlike the residual, which
+    boundary condition enters exactly for either parametrisation. ``route`` takes the
+    target's gradient (:func:`deepra.neural.derivatives.derivatives`). Unlike the residual, which
     only relates ``V`` to its own derivatives, each refresh of the target carries the
     terminal information ``dt`` further back in time.
     """
     dyn = problem.dynamics
     with torch.no_grad():
-        d = derivatives(target, x, -tau, create_graph=False)
+        d = derivatives(target, x, -tau, create_graph=False, route=route)
         dist = dyn.optimal_disturbance(x, d.grad.to(x.dtype))
         if control == "gradient":
             candidates = dyn.optimal_control(x, d.grad.to(x.dtype)).unsqueeze(0)
@@ -179,17 +171,15 @@ def backup_target(
     prev = tau - h
     at_end = prev <= 0
     c = target.config.squash
-    best = None
     with torch.no_grad():
-        for u in candidates:
-            xn = dyn.rk4_step(x, u, dist, h.unsqueeze(-1))
-            v_next = (
-                target(xn, prev)
-                if older is None
-                else torch.minimum(target(xn, prev), older(xn, prev))
-            )
-            v = torch.where(at_end, target.terminal(xn), v_next)
-            best = v if best is None else torch.maximum(best, v)
+        # every candidate in one batch (C, N, .): one network pass instead of C
+        k = candidates.shape[0]
+        xn = dyn.rk4_step(x.expand(k, *x.shape), candidates, dist, h.unsqueeze(-1))
+        prev_k = prev.expand(k, *prev.shape)
+        v_next = target(xn, prev_k)
+        if older is not None:
+            v_next = torch.minimum(v_next, older(xn, prev_k))
+        best = torch.where(at_end, target.terminal(xn), v_next).amax(0)
         g = squash(problem.safety_function(x), c)
         if problem.mode is Mode.TUBE:
             best = torch.maximum(best, squash(problem.target_function(x), c))

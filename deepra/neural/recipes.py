@@ -53,6 +53,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "adaptive_every": 10,
         "adaptive_momentum": 0.9,
         "max_boundary_weight": 1.0e4,
+        "derivatives": "autograd",
     },
     "sampling": {
         "batch_size": 65000,
@@ -84,6 +85,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "image_every": 10000,
         "progress": True,
         "tensorboard": True,
+        "compile": False,
     },
 }
 

@@ -109,6 +109,9 @@ class RunConfig:
     image_every: int  # iterations between level-set images (0: only at the end)
     progress: bool  # tqdm progress bar
     tensorboard: bool  # write TensorBoard event files
+    # torch.compile the loss (and its derivatives); needs loss.derivatives other than
+    # autograd for the residual loss (compiled code cannot be differentiated twice)
+    compile: bool = False
 
     def __post_init__(self) -> None:
         if self.iterations < 0:
@@ -129,10 +132,14 @@ class RunConfig:
         return torch.device(self.device)
 
 
-# Settings that may differ when resuming: they change how a run is watched, not its result.
+# Settings that may differ when resuming: they change how a run is watched, not its result
+# (threads, the derivative route and compiling change only its float rounding; a checkpoint
+# from before the last two keys existed resumes too).
 RESUMABLE_CHANGES = {
     "train.device",
     "train.threads",
+    "train.compile",
+    "loss.derivatives",
     "train.progress",
     "train.tensorboard",
     "train.checkpoint_every",
@@ -163,6 +170,15 @@ class NeuralConfig:
     train: RunConfig
 
     def __post_init__(self) -> None:
+        if (
+            self.train.compile
+            and self.loss.kind == "residual"
+            and self.loss.derivatives == "autograd"
+        ):
+            raise ValueError(
+                "neural.train.compile needs neural.loss.derivatives reverse, tangent or jvp for "
+                "the residual loss: torch.compile cannot differentiate autograd's double backward"
+            )
         if self.model.boundary == "loss" and self.sampling.terminal_share <= 0:
             raise ValueError(
                 "model boundary 'loss' needs sampling.terminal_share > 0 (the boundary loss "

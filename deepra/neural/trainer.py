@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -103,6 +104,9 @@ class Trainer:
         self.iteration = 0
         self.elapsed = 0.0  # training seconds over all sessions of this run
         self.last: dict[str, float] = {}
+        self._pde, self._backup = self._pde_terms, self._backup_loss
+        if run.compile:
+            self._pde, self._backup = compiled(self._pde_terms), compiled(self._backup_loss)
 
     # --- one iteration --------------------------------------------------------------------
     def step(self) -> dict[str, Tensor]:
@@ -117,16 +121,7 @@ class Trainer:
         if cfg.loss.kind == "backup":
             if self.target is None or it % cfg.loss.target_every == 0:
                 self._refresh_target()
-            y = backup_target(
-                self.problem,
-                self.target,
-                x,
-                tau,
-                cfg.loss.backup_dt,
-                cfg.loss.backup_control,
-                self.older if cfg.loss.pessimistic else None,
-            )
-            loss = reduce(self.model(x, tau) - y, cfg.loss.norm)
+            loss = self._backup(x, tau)
             out["loss/backup"] = loss
         elif cfg.model.boundary == "loss":
             at0 = tau == 0
@@ -134,17 +129,15 @@ class Trainer:
                 v0 = self.model(x[at0], tau[at0])
                 loss = bc = reduce(v0 - self.model.terminal(x[at0]), cfg.loss.norm)
             else:
-                d = derivatives(self.model, x, -tau, create_graph=True)
-                pde = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
-                bc = reduce(d.value[at0] - self.model.terminal(x[at0]), cfg.loss.norm)
+                value, pde = self._pde(x, tau)
+                bc = reduce(value[at0] - self.model.terminal(x[at0]), cfg.loss.norm)
                 w = self.adaptive.update(it, pde, bc, self.params)
                 loss = pde + w * bc
                 out["loss/pde"] = pde
             out["loss/boundary"] = bc
             out["loss/boundary_weight"] = self.adaptive.weight
         else:
-            d = derivatives(self.model, x, -tau, create_graph=True)
-            loss = reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+            loss = self._pde(x, tau)[1]
             out["loss/pde"] = loss
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -154,6 +147,27 @@ class Trainer:
         out["loss/total"] = loss.detach()
         self.iteration += 1
         return out
+
+    def _pde_terms(self, x: Tensor, tau: Tensor) -> tuple[Tensor, Tensor]:
+        """``V`` and the PDE loss at a batch (what ``train.compile`` compiles)."""
+        cfg = self.cfg
+        d = derivatives(self.model, x, -tau, True, cfg.loss.derivatives)
+        return d.value, reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+
+    def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:
+        """The backup loss at a batch, target included (what ``train.compile`` compiles)."""
+        cfg = self.cfg
+        y = backup_target(
+            self.problem,
+            self.target,
+            x,
+            tau,
+            cfg.loss.backup_dt,
+            cfg.loss.backup_control,
+            self.older if cfg.loss.pessimistic else None,
+            cfg.loss.derivatives,
+        )
+        return reduce(self.model(x, tau) - y, cfg.loss.norm)
 
     def _refresh_target(self) -> None:
         if self.target is None:
@@ -346,6 +360,31 @@ class Trainer:
 
         fig = self.evaluator.figure(self.value(), title=f"iteration {it}")
         writer.add_image("level_sets", figure_to_array(fig), it, dataformats="HWC")
+
+
+def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``torch.compile(fn)``, falling back to eager if compiling fails on the first call.
+
+    Compilation is lazy: a missing C++ compiler shows up only when the step first runs, and
+    eager torch computes the same loss, only slower. Graph breaks are allowed: the terminal
+    value's gradient is a first-order ``torch.autograd.grad`` over the user's sets.
+    """
+    state = {"fn": torch.compile(fn, dynamic=False)}
+
+    def call(*args: Any) -> Any:
+        try:
+            return state["fn"](*args)
+        except Exception as e:  # noqa: BLE001 - any compiler failure: eager is correct
+            if state["fn"] is fn:
+                raise
+            warnings.warn(
+                f"torch.compile failed ({type(e).__name__}: {e}); training in eager mode",
+                stacklevel=2,
+            )
+            state["fn"] = fn
+            return fn(*args)
+
+    return call
 
 
 RESUME = (False, True, "auto")

@@ -343,7 +343,12 @@ class NeuralValue(ValueFunction):
 
         if cfg.input == "features":
             for i in m.plain:
-                feature((x[i] - self._np_centre[i]) / self._np_half[i], i, 1 / self._np_half[i])
+                z, dz = (x[i] - self._np_centre[i]) / self._np_half[i], 1 / self._np_half[i]
+                s = 0.0 if m.stretch is None else m.stretch[i] / 2
+                if s > 0:  # the encoding's sinh stretch, as ValueNetwork.encode
+                    k = np.sinh(s)
+                    z, dz = np.arcsinh(z * k) / s, dz * k / (s * np.sqrt(1 + (z * k) ** 2))
+                feature(z, i, dz)
             for i in m.periodic:
                 feature(np.sin(x[i]), i, np.cos(x[i]))
                 feature(np.cos(x[i]), i, -np.sin(x[i]))

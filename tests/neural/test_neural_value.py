@@ -85,6 +85,7 @@ def test_delta_shifts_only_the_value(cartpole):
         ["neural.model.boundary=construction", "neural.model.terminal_decay=0.1"],
         ["neural.model.boundary=construction", "neural.model.terminal_decay=null"],
         ["neural.model.value_cap=0.13"],  # some capped
+        ["neural.model.input_stretch=[0,0,8,8]"],  # the sinh stretch of the inputs
     ],
 )
 @pytest.mark.parametrize("t", [-4.0, -10.0, -12.5, 0.0, 0.5])
