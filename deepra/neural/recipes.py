@@ -86,6 +86,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "progress": True,
         "tensorboard": True,
         "compile": False,
+        "init_from": None,
     },
 }
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -112,8 +113,13 @@ class RunConfig:
     # torch.compile the loss (and its derivatives); needs loss.derivatives other than
     # autograd for the residual loss (compiled code cannot be differentiated twice)
     compile: bool = False
+    # a network file (value.pt) whose weights start the run instead of a random draw: a warm
+    # start, e.g. from a network fitted to a coarse grid solve; same model and problem
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
+        if self.init_from is not None and not isinstance(self.init_from, str | Path):
+            raise ValueError(f"train init_from must be a file path or null, got {self.init_from!r}")
         if self.iterations < 0:
             raise ValueError(f"train iterations must be >= 0, got {self.iterations}")
         if self.dtype not in DTYPES:
@@ -139,6 +145,7 @@ RESUMABLE_CHANGES = {
     "train.device",
     "train.threads",
     "train.compile",
+    "train.init_from",  # read only when a run starts; a resumed run has its own weights
     "loss.derivatives",
     "train.progress",
     "train.tensorboard",

@@ -91,6 +91,8 @@ class Trainer:
         torch.manual_seed(run.seed)  # the initial weights
         model = build_network(self.problem_cfg, cfg.model)
         self.model = model.to(device=self.device, dtype=getattr(torch, run.dtype))
+        if run.init_from is not None:
+            self._warm_start(Path(run.init_from).expanduser())
         self.problem = self.model.problem
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(run.seed)
@@ -107,6 +109,21 @@ class Trainer:
         self._pde, self._backup = self._pde_terms, self._backup_loss
         if run.compile:
             self._pde, self._backup = compiled(self._pde_terms), compiled(self._backup_loss)
+
+    def _warm_start(self, path: Path) -> None:
+        """Start from the weights of the network at ``path`` (``train.init_from``): one
+        trained for the same problem with the same model settings."""
+        if not path.is_file():
+            raise FileNotFoundError(f"neural.train.init_from: no network file at {path}")
+        start = NeuralValue.load(path, problem=self.problem_cfg)
+        have, want = start.model.config.to_config(), self.cfg.model.to_config()
+        diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+        if diff:
+            raise ValueError(
+                f"neural.train.init_from: {path} has other model settings: "
+                + ", ".join(f"{k} {have.get(k)!r} vs {want.get(k)!r}" for k in diff)
+            )
+        self.model.load_state_dict(start.model.state_dict())
 
     # --- one iteration --------------------------------------------------------------------
     def step(self) -> dict[str, Tensor]:

@@ -136,14 +136,19 @@ def main(argv: list[str] | None = None) -> None:
         if candidate.is_file():
             trained = json.loads(candidate.read_text())
             break
-    seed = None
+    seed, warm = None, None
     for hydra_cfg in (path.parent / ".hydra" / "config.yaml", path.parent / "config.yaml"):
         if not hydra_cfg.is_file():
             continue
         from omegaconf import OmegaConf
 
-        seed = OmegaConf.load(hydra_cfg).neural.train.seed
+        train_cfg = OmegaConf.load(hydra_cfg).neural.train
+        seed, warm = train_cfg.seed, train_cfg.get("init_from")
         break
+    minutes = trained.get("train_seconds", float("nan")) / 60
+    if warm:  # a warm start: its own training counts too
+        start = Path(warm).parent / "summary.json"
+        minutes += json.loads(start.read_text())["train_seconds"] / 60 if start.is_file() else 0
     (args.out / "summary.json").write_text(
         json.dumps(
             {
@@ -154,7 +159,8 @@ def main(argv: list[str] | None = None) -> None:
                 "iou_full_horizon": head["mean_over_slices"]["iou_brt"],
                 "false_safe": sum(m["false_safe"] for m in head["per_time"].values()) / len(TIMES),
                 "iou_safe_set_mean": head["mean_over_slices"]["iou_safe"],
-                "train_minutes": trained.get("train_seconds", float("nan")) / 60,
+                "train_minutes": minutes,
+                "warm_start": warm,
                 "threads": trained.get("threads"),
                 "seeds": [seed],
             },

@@ -211,3 +211,42 @@ def test_resume_checks(tmp_path):
     ck.write_bytes(ck.read_bytes()[:100])
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
         Trainer(pcfg, cfg, tmp_path).resume()
+
+
+def test_init_from_starts_from_a_saved_network(tmp_path):
+    """``train.init_from``: the run starts from the file's weights (a warm start), and a file
+    for another model or problem is refused with the difference named."""
+    pcfg = train_config("double_integrator")["problem"]
+    overrides = [
+        "neural.model.width=16",
+        "neural.train.iterations=3",
+        "neural.train.progress=false",
+    ]
+    first = Trainer(pcfg, neural_config("double_integrator", overrides), tmp_path / "a")
+    first.step()
+    saved = first.value().save(tmp_path / "start.pt", pcfg)
+    warm_cfg = neural_config(
+        "double_integrator", [*overrides, f"neural.train.init_from={saved}", "neural.train.seed=7"]
+    )
+    warm = Trainer(pcfg, warm_cfg, tmp_path / "b")
+    cold = Trainer(
+        pcfg,
+        neural_config("double_integrator", [*overrides, "neural.train.seed=7"]),
+        tmp_path / "c",
+    )
+    for p_warm, p_first, p_cold in zip(
+        warm.model.parameters(), first.model.parameters(), cold.model.parameters(), strict=True
+    ):
+        assert torch.equal(p_warm, p_first) and not torch.equal(p_warm, p_cold)
+    wide = neural_config(
+        "double_integrator",
+        [*overrides[1:], "neural.model.width=32", f"neural.train.init_from={saved}"],
+    )
+    with pytest.raises(ValueError, match="other model settings: width 16 vs 32"):
+        Trainer(pcfg, wide, tmp_path / "d")
+    other = {**pcfg, "horizon": 1.0}
+    with pytest.raises(CheckpointError, match="horizon"):
+        Trainer(other, warm_cfg, tmp_path / "e")
+    missing = neural_config("double_integrator", [*overrides, "neural.train.init_from=/no/such.pt"])
+    with pytest.raises(FileNotFoundError, match="init_from"):
+        Trainer(pcfg, missing, tmp_path / "f")
