@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import math
 import time as _time
-import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import torch
 from torch import Tensor
 
+from deepra.compiling import compile_or_eager
 from deepra.grid.grid import Grid
 from deepra.grid.upwind import SCHEMES
 from deepra.grid.value import GridValue
@@ -236,28 +236,8 @@ def _make_step(plan: _Plan, integrator: str):
 
 
 def _compiled(fn):
-    """``torch.compile(fn)``, falling back to eager if compiling fails on the first call.
-
-    Compilation is lazy, so a missing C++ compiler or an unsupported backend only shows up
-    when the step first runs; eager torch computes the same answer, only slower.
-    """
-    compiled = torch.compile(fn, dynamic=False, fullgraph=True)
-    state = {"fn": compiled}
-
-    def step(v: Tensor, dt: Tensor) -> Tensor:
-        try:
-            return state["fn"](v, dt)
-        except Exception as e:  # noqa: BLE001 - any compiler failure: eager is correct
-            if state["fn"] is fn:
-                raise
-            warnings.warn(
-                f"torch.compile failed ({type(e).__name__}: {e}); solving in eager mode",
-                stacklevel=2,
-            )
-            state["fn"] = fn
-            return fn(v, dt)
-
-    return step
+    """The step compiled as one graph, eager if compiling fails (:func:`compile_or_eager`)."""
+    return compile_or_eager(fn, "solving", fullgraph=True)
 
 
 def solve(

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import copy
 import time
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,7 @@ import torch
 from torch import Tensor
 
 from deepra.checkpoint import stop_on_signals
+from deepra.compiling import compile_or_eager
 from deepra.grid.grid import Grid
 from deepra.neural.loss import (
     AdaptiveWeight,
@@ -380,28 +380,10 @@ class Trainer:
 
 
 def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """``torch.compile(fn)``, falling back to eager if compiling fails on the first call.
-
-    Compilation is lazy: a missing C++ compiler shows up only when the step first runs, and
-    eager torch computes the same loss, only slower. Graph breaks are allowed: the terminal
-    value's gradient is a first-order ``torch.autograd.grad`` over the user's sets.
-    """
-    state = {"fn": torch.compile(fn, dynamic=False)}
-
-    def call(*args: Any) -> Any:
-        try:
-            return state["fn"](*args)
-        except Exception as e:  # noqa: BLE001 - any compiler failure: eager is correct
-            if state["fn"] is fn:
-                raise
-            warnings.warn(
-                f"torch.compile failed ({type(e).__name__}: {e}); training in eager mode",
-                stacklevel=2,
-            )
-            state["fn"] = fn
-            return fn(*args)
-
-    return call
+    """The loss compiled, eager if compiling fails (:func:`deepra.compiling.compile_or_eager`).
+    Graph breaks are allowed: the terminal value's gradient is a first-order
+    ``torch.autograd.grad`` over the user's sets."""
+    return compile_or_eager(fn, "training")
 
 
 RESUME = (False, True, "auto")
