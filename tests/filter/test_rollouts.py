@@ -133,3 +133,17 @@ def test_the_app_sweeps_grid_levels_from_the_same_unshifted_starts(tmp_path):
     for r in rows:
         mine = [float(s["value"]) for s in starts if float(s["delta"]) == r["delta"]]
         assert r["min_value"] <= min(mine) - r["delta"] + 1e-9
+
+
+def test_rows_written_with_value_shift_read_in_todays_terms():
+    """A grid row's shift was already its level; a network row's was on top of its file's."""
+    from reference import load_experiment
+
+    legacy_row = load_experiment("filter_rollouts").legacy_row
+    grid = {"grid": "51 over [-1.9, 1.9] ...", "value_shift": "0.05", "start_level": "0.0"}
+    assert legacy_row(grid) == {"grid": grid["grid"], "delta": 0.05, "start_level": 0.0}
+    net = {"grid": "neural v.pt (delta 0.541218)", "value_shift": "0.0", "start_level": "0.0"}
+    got = legacy_row(net)
+    assert got["delta"] == pytest.approx(0.541218) and got["start_level"] == pytest.approx(0.541218)
+    today = {"grid": "neural v.pt (delta 0)", "delta": 0.3, "start_level": 0.3}
+    assert legacy_row(today) is today
