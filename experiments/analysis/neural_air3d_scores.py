@@ -17,7 +17,7 @@ A ``NAME=PATH`` may also be a grid artifact (a coarser solve, say): it is scored
 With ``--plot`` the BRT IoU per time and row goes to ``<out>/scores.png``.
 
 Writes ``<out>/scores.json``, ``.csv`` and ``.md``, and ``<out>/summary.json`` for the first
-network named: ``reference``, ``iou`` (of the BRT, per time), ``iou_mean``, ``iou_full_horizon``
+network named (or the seeds ``--summary`` lists: mean and spread, and each seed's figures): ``reference``, ``iou`` (of the BRT, per time), ``iou_mean``, ``iou_full_horizon``
 (mean over the stored slices), ``false_safe`` (mean over the four times), ``train_minutes``,
 ``threads`` and ``seeds`` (from the ``summary.json`` and the ``.hydra/config.yaml`` that
 train_value wrote beside the network, or a ``config.yaml`` copied there). The grid comes from the cache
@@ -73,6 +73,46 @@ def _load(path: Path):
     return load(path) if tag == "deepra.grid_value" else NeuralValue.load(path)
 
 
+def _mean_and_spread(values: list[float]) -> dict[str, float]:
+    """Mean, and half the range (the spread over seeds; 0 for one run)."""
+    return {"mean": sum(values) / len(values), "spread": (max(values) - min(values)) / 2}
+
+
+def _record(scored: dict, path: Path) -> dict:
+    """One network's headline figures, with what its run dir says of its training."""
+    trained = {}
+    for candidate in (path.parent / "summary.json", path.parent / "train_summary.json"):
+        if candidate.is_file():
+            trained = json.loads(candidate.read_text())
+            break
+    seed, warm = None, None
+    for hydra_cfg in (path.parent / ".hydra" / "config.yaml", path.parent / "config.yaml"):
+        if hydra_cfg.is_file():
+            from omegaconf import OmegaConf
+
+            train_cfg = OmegaConf.load(hydra_cfg).neural.train
+            seed, warm = train_cfg.seed, train_cfg.get("init_from")
+            break
+    minutes = trained.get("train_seconds", float("nan")) / 60
+    if warm:  # a warm start: its own training counts too
+        start = Path(warm).parent / "summary.json"
+        minutes += json.loads(start.read_text())["train_seconds"] / 60 if start.is_file() else 0
+    per_time = scored["per_time"]
+    return {
+        "network": str(path),
+        "reference": scored["reference"],
+        "iou": {t: m["iou_brt"] for t, m in per_time.items()},
+        "iou_mean": sum(m["iou_brt"] for m in per_time.values()) / len(per_time),
+        "iou_full_horizon": scored["mean_over_slices"]["iou_brt"],
+        "false_safe": sum(m["false_safe"] for m in per_time.values()) / len(per_time),
+        "iou_safe_set_mean": scored["mean_over_slices"]["iou_safe"],
+        "train_minutes": minutes,
+        "warm_start": warm,
+        "threads": trained.get("threads"),
+        "seed": seed,
+    }
+
+
 def _plot(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -102,6 +142,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("networks", nargs="+", metavar="NAME=PATH")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--plot", action="store_true", help="also write <out>/scores.png")
+    p.add_argument(
+        "--summary",
+        metavar="NAME,NAME",
+        help="the networks (seeds of one recipe) summary.json gives, mean and spread; "
+        "default: the first one named",
+    )
     add_base_dir(p)
     args = p.parse_args(argv)
     sys.path.insert(0, str(REPO_ROOT / "experiments"))  # the user's module with Air3D
@@ -128,46 +174,31 @@ def main(argv: list[str] | None = None) -> None:
         }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scores.json").write_text(json.dumps(summary, indent=2) + "\n")
-    name, path = named_paths(args.networks)[0]
-    head = summary[name]
-    run = path.parent / "summary.json"
-    trained = {}
-    for candidate in (run, path.parent / "train_summary.json"):
-        if candidate.is_file():
-            trained = json.loads(candidate.read_text())
-            break
-    seed, warm = None, None
-    for hydra_cfg in (path.parent / ".hydra" / "config.yaml", path.parent / "config.yaml"):
-        if not hydra_cfg.is_file():
-            continue
-        from omegaconf import OmegaConf
-
-        train_cfg = OmegaConf.load(hydra_cfg).neural.train
-        seed, warm = train_cfg.seed, train_cfg.get("init_from")
-        break
-    minutes = trained.get("train_seconds", float("nan")) / 60
-    if warm:  # a warm start: its own training counts too
-        start = Path(warm).parent / "summary.json"
-        minutes += json.loads(start.read_text())["train_seconds"] / 60 if start.is_file() else 0
-    (args.out / "summary.json").write_text(
-        json.dumps(
-            {
-                "network": str(path),
-                "reference": head["reference"],
-                "iou": {t: m["iou_brt"] for t, m in head["per_time"].items()},
-                "iou_mean": sum(m["iou_brt"] for m in head["per_time"].values()) / len(TIMES),
-                "iou_full_horizon": head["mean_over_slices"]["iou_brt"],
-                "false_safe": sum(m["false_safe"] for m in head["per_time"].values()) / len(TIMES),
-                "iou_safe_set_mean": head["mean_over_slices"]["iou_safe"],
-                "train_minutes": minutes,
-                "warm_start": warm,
-                "threads": trained.get("threads"),
-                "seeds": [seed],
-            },
-            indent=2,
-        )
-        + "\n"
-    )
+    paths = dict(named_paths(args.networks))
+    picked = args.summary.split(",") if args.summary else [next(iter(paths))]
+    unknown = [n for n in picked if n not in paths]
+    if unknown:
+        raise SystemExit(f"--summary names {unknown}, not among the networks")
+    runs = [_record(summary[n], paths[n]) for n in picked]
+    out = {
+        "networks": [r["network"] for r in runs],
+        "reference": runs[0]["reference"],
+        **{
+            k: _mean_and_spread([r[k] for r in runs])
+            for k in (
+                "iou_mean",
+                "iou_full_horizon",
+                "false_safe",
+                "iou_safe_set_mean",
+                "train_minutes",
+            )
+        },
+        "iou": {t: _mean_and_spread([r["iou"][t] for r in runs]) for t in runs[0]["iou"]},
+        "threads": runs[0]["threads"],
+        "seeds": [r["seed"] for r in runs],
+        "per_seed": runs,
+    }
+    (args.out / "summary.json").write_text(json.dumps(out, indent=2) + "\n")
     with (args.out / "scores.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["network", "t", *keys])
         w.writeheader()
