@@ -26,8 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
 from deepra.neural.metrics import truth_and_evaluator
+from deepra.neural.runs import check_resume, finish_run, prepare_run
 from deepra.neural.settings import NeuralConfig
-from deepra.neural.trainer import check_resume, finish_run, prepare_run
 from deepra.problem import problem_from_config
 
 TOP_LEVEL_KEYS = {
