@@ -80,6 +80,9 @@ class ModelConfig:
     # features input: sinh stretch per coordinate (0: linear), as the grid's stretched axes:
     # a thin target at 0 velocity gets more of the network's [-1, 1] input range
     input_stretch: tuple[float, ...] | None = None
+    # V <- min(V, g): the obstacle bound V <= g of every reach-avoid value, exact by
+    # construction (ConDR-style), so no loss term needs to teach it
+    failure_bound: bool = False
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.depth < 1:
@@ -329,6 +332,8 @@ class ValueNetwork(nn.Module):
             if self.config.terminal_decay is not None:
                 v0 = v0 * torch.exp(-tau / (self.config.terminal_decay * self.horizon))
             out = v0 + tau * out
+        if self.config.failure_bound:
+            out = torch.minimum(out, squash(self.problem.safety_function(x), self.config.squash))
         if self.cap is not None:
             # a tube or set value never exceeds sup l; without the cap the backup's max over
             # u inflates errors upward (the maximisation bias of fitted value iteration)

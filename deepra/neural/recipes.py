@@ -40,6 +40,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "squash": None,
         "input_stretch": None,
         "target_scale": None,
+        "failure_bound": False,
     },
     "loss": {
         "kind": "residual",
@@ -64,6 +65,8 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "near_failure_band": 0.1,
         "near_failure_pool": 4,
         "time_power": 1.0,
+        "near_level_share": 0.0,
+        "near_level_pool": 4,
     },
     "curriculum": {"pretrain_iterations": 2000, "widen_iterations": None},
     "optim": {

@@ -19,7 +19,9 @@ class Sampler:
     target box grown by ``near_target_margin`` times its width on each constrained side (a
     small target, like the cartpole's 3e-6 of the state box, is otherwise never sampled, and
     a free network then never sees ``V >= 0``); ``near_failure_share`` from a uniform pool,
-    those with ``|g| < near_failure_band`` first.
+    those with ``|g| < near_failure_band`` first; ``near_level_share`` from a uniform pool of
+    ``(x, tau)``, those where the current network's ``|V|`` is smallest (its zero level set
+    moves as it learns, so the pool is scored afresh each iteration, without gradients).
     """
 
     def __init__(
@@ -77,18 +79,36 @@ class Sampler:
         keys = self._rand(pool.shape[0]) + (~near).to(pool.dtype)
         return pool[torch.argsort(keys)[:n]]
 
+    def times(self, n: int, tau_max: float) -> Tensor:
+        return tau_max * self._rand(n).pow(self.cfg.time_power)
+
+    def near_level(self, n: int, tau_max: float) -> tuple[Tensor, Tensor]:
+        """``n`` of a uniform pool of ``(x, tau)``: those of smallest ``|V|``."""
+        pool_x = self.uniform(n * self.cfg.near_level_pool)
+        pool_tau = self.times(pool_x.shape[0], tau_max)
+        with torch.no_grad():
+            score = self.model(pool_x, pool_tau).abs()
+        keep = torch.topk(score, n, largest=False).indices
+        return pool_x[keep], pool_tau[keep]
+
     def sample(self, tau_max: float) -> tuple[Tensor, Tensor]:
         """States ``(N, n)`` and time-to-go ``(N,)``."""
         c = self.cfg
         n_target = int(round(c.near_target_share * c.batch_size))
         n_fail = int(round(c.near_failure_share * c.batch_size))
-        parts = [self.uniform(c.batch_size - n_target - n_fail)]
+        n_level = int(round(c.near_level_share * c.batch_size))
+        n_rest = c.batch_size - n_target - n_fail - n_level
+        parts = [self.uniform(n_rest)]
         if n_target:
             parts.append(self.near_target(n_target))
         if n_fail:
             parts.append(self.near_failure(n_fail))
+        tau = self.times(c.batch_size - n_level, tau_max)
+        if n_level:
+            x_level, tau_level = self.near_level(n_level, tau_max)
+            parts.append(x_level)
+            tau = torch.cat([tau, tau_level])
         x = torch.cat(parts)
-        tau = tau_max * self._rand(c.batch_size).pow(c.time_power)
         # the terminal share is spread over all parts: every k-th sample sits at tau = 0
         n_term = int(round(c.terminal_share * c.batch_size))
         if n_term:

@@ -39,18 +39,32 @@ class SamplingConfig:
     # tau = tau_max * U^p: p = 1 uniform; p > 1 puts more samples close to the deadline,
     # where the reach sets are thin (p = 2: 32 % of them in the first tenth, not 10 %)
     time_power: float = 1.0
+    # adaptive sampling: this share of the batch comes from a pool of near_level_pool times
+    # as many uniform (x, tau), those where the current network's |V| is smallest: the states
+    # near the learned zero level set, where the filter's answer is decided
+    near_level_share: float = 0.0
+    near_level_pool: int = 4
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.time_power) and self.time_power > 0):
             raise ValueError(f"sampling time_power must be finite and > 0, got {self.time_power}")
         if self.batch_size < 1:
             raise ValueError(f"sampling batch_size must be >= 1, got {self.batch_size}")
-        for name in ("terminal_share", "near_target_share", "near_failure_share"):
+        for name in (
+            "terminal_share",
+            "near_target_share",
+            "near_failure_share",
+            "near_level_share",
+        ):
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise ValueError(f"sampling {name} must be in [0, 1], got {v}")
-        if self.near_target_share + self.near_failure_share > 1:
-            raise ValueError("sampling near_target_share + near_failure_share must be <= 1")
+        if self.near_target_share + self.near_failure_share + self.near_level_share > 1:
+            raise ValueError(
+                "sampling near_target_share + near_failure_share + near_level_share must be <= 1"
+            )
+        if self.near_level_pool < 1:
+            raise ValueError(f"sampling near_level_pool must be >= 1, got {self.near_level_pool}")
         if not self.near_target_margin >= 0:
             raise ValueError("sampling near_target_margin must be >= 0")
         if not self.near_failure_band > 0 or self.near_failure_pool < 1:

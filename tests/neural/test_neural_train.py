@@ -87,6 +87,37 @@ def test_sampler_bounds_terminal_share_and_near_sets():
         Trainer(avoid, cfg, "unused")
 
 
+def test_near_level_share_takes_the_pools_smallest_values():
+    share = [
+        "neural.sampling.batch_size=1000",
+        "neural.sampling.terminal_share=0",
+        "neural.sampling.near_level_share=0.3",
+        "neural.sampling.near_level_pool=8",
+    ]
+    cfg = neural_config("double_integrator", [*share, "neural.model.boundary=construction"])
+    tr = Trainer(train_config("double_integrator")["problem"], cfg, "unused")
+    state = tr.generator.get_state()
+    x, tau = tr.sampler.sample(2.0)
+    assert x.shape == (1000, 2) and tau.shape == (1000,) and float(tau.max()) <= 2.0
+    with torch.no_grad():
+        v = tr.model(x, tau).abs()
+    level, rest = v[700:], v[:700]
+    # replay the draws: the 300 kept are the 300 smallest |V| of the 2,400-point pool
+    tr.generator.set_state(state)
+    tr.sampler.uniform(700), tr.sampler.times(700, 2.0)
+    pool_x = tr.sampler.uniform(2400)
+    with torch.no_grad():
+        pool_v = tr.model(pool_x, tr.sampler.times(2400, 2.0)).abs()
+    torch.testing.assert_close(level.sort().values, pool_v.sort().values[:300])
+    assert float(level.max()) <= float(pool_v.sort().values[300]) + 1e-7
+    assert float(level.mean()) < 0.5 * float(rest.mean())
+    with pytest.raises(ValueError, match="near_level_share"):
+        neural_config("double_integrator", [*share, "neural.sampling.near_level_share=1.5"])
+    with pytest.raises(ValueError, match="<= 1"):
+        neural_config("cartpole", ["neural.sampling.near_target_share=0.5",
+                                   "neural.sampling.near_level_share=0.6"])  # fmt: skip
+
+
 @pytest.mark.parametrize("power,share", [(1.0, 0.1), (2.0, 0.1**0.5)])
 def test_sampler_time_power_puts_samples_near_the_deadline(power, share):
     overrides = [

@@ -212,6 +212,26 @@ def test_value_cap_bounds_the_value_and_flattens_it():
         network("cartpole", ["neural.model.value_cap=-1"])
 
 
+def test_failure_bound_holds_v_below_g_in_training_too():
+    _, free = network("cartpole", ["neural.model.output_scale=50"], torch.float64)
+    _, bound = network(
+        "cartpole",
+        ["neural.model.output_scale=50", "neural.model.failure_bound=true"],
+        torch.float64,
+    )
+    bound.load_state_dict(free.state_dict())
+    x = states(400, seed=5).requires_grad_(True)
+    tau = torch.full((400,), 3.0, dtype=torch.float64)
+    g = bound.problem.safety_function(x)
+    v_free, v = free(x, tau), bound(x, tau)
+    over = v_free > g
+    assert 0 < int(over.sum()) < 400  # the free network breaks V <= g somewhere, not everywhere
+    torch.testing.assert_close(v, torch.minimum(v_free, g), rtol=0, atol=0)
+    # where the bound holds V at g its input gradient is g's: the loss sees the obstacle
+    dv, dg = (torch.autograd.grad(f.sum(), x, retain_graph=True)[0] for f in (v, g))
+    torch.testing.assert_close(dv[over], dg[over])
+
+
 def test_safety_clamp_keeps_v_below_g():
     problem_cfg, model = network("cartpole", ["neural.model.output_scale=50"])
     x = states(400, seed=5)

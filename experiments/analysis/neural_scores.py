@@ -1,27 +1,31 @@
-"""Air3D scores of learned values against the 101^3 grid truth, on the truth's own nodes.
+"""Learned values scored against a grid truth on the truth's own nodes (Air3D, the cartpole).
 
-DeepReach scores Air3D by the backward reachable tube, the *unsafe* set ``{V < 0}``: on this
-problem the safe set is most of the box, so its IoU is near 1 for almost any answer. Both are
-given, per time and as a mean over the truth's stored slices (t = 0 excluded: there every
-value is the exact terminal one):
+Each problem has its headline set. Air3D is scored as DeepReach scores it, by the backward
+reachable tube, the *unsafe* set ``{V < 0}``: the safe set is most of its box, so that IoU is
+near 1 for almost any answer. The cartpole's reach-avoid set ``{V >= 0}`` is the small one.
+Both IoUs are given, per time and as a mean over the truth's stored slices (t = 0 excluded:
+there every value is the exact terminal one):
 
-* ``iou_brt``: Jaccard index of ``{V < 0}`` (DeepReach's and the published reruns' figure);
-* ``iou_safe``: Jaccard index of ``{V >= 0}``;
+* ``iou_brt``: Jaccard index of ``{V < 0}``; ``iou_safe``: Jaccard index of ``{V >= 0}``;
 * ``false_safe``: share of the box with ``V_learned >= 0 > V_true``; ``false_safe_of_learned``:
   the same as a share of the learned safe set;
 * ``false_unsafe``: share of the box with ``V_learned < 0 <= V_true``.
 
-    python -m experiments.analysis.neural_air3d_scores NAME=value.pt [...] --out DIR
+    python -m experiments.analysis.neural_scores NAME=value.pt [...] --out DIR [--problem P]
 
-A ``NAME=PATH`` may also be a grid artifact (a coarser solve, say): it is scored the same way.
-With ``--plot`` the BRT IoU per time and row goes to ``<out>/scores.png``.
+``--problem`` is ``air3d`` (the default; the 101^3 grid, times -0.25 ... -1 s) or
+``cartpole_resolved`` (the resolved 51^4 grid, times -0.8 ... -3.2 s, every
+``--slice-stride``-th stored slice in the horizon mean). A ``NAME=PATH`` may also be a grid
+artifact (a coarser solve, say): it is scored the same way, interpolated onto the nodes. With
+``--plot`` the headline IoU per time and row goes to ``<out>/scores.png``.
 
 Writes ``<out>/scores.json``, ``.csv`` and ``.md``, and ``<out>/summary.json`` for the first
-network named (or the seeds ``--summary`` lists: mean and spread, and each seed's figures): ``reference``, ``iou`` (of the BRT, per time), ``iou_mean``, ``iou_full_horizon``
+network named (or the seeds ``--summary`` lists: mean and spread, and each seed's figures):
+``reference``, ``iou`` (the headline set's, per time), ``iou_mean``, ``iou_full_horizon``
 (mean over the stored slices), ``false_safe`` (mean over the four times), ``train_minutes``,
 ``threads`` and ``seeds`` (from the ``summary.json`` and the ``.hydra/config.yaml`` that
-train_value wrote beside the network, or a ``config.yaml`` copied there). The grid comes from the cache
-(``experiments/solve_grid.py problem=air3d`` first).
+train_value wrote beside the network, or a ``config.yaml`` copied there). The grid comes from
+the cache (``experiments/solve_grid.py problem=P`` first).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -42,7 +47,23 @@ from experiments.analysis.common import (
     parser,
 )
 
-TIMES = (-0.25, -0.5, -0.75, -1.0)
+
+@dataclass(frozen=True)
+class Scoring:
+    """How one problem is scored: its truth, times, headline set and target line."""
+
+    reference: str
+    times: tuple[float, ...]
+    headline: str  # iou_brt | iou_safe
+    target: float  # the issue's IoU target, drawn on the plot
+
+
+SCORINGS = {
+    "air3d": Scoring("air3d grid 101^3 (deepra's WENO5 solver), its nodes",
+                     (-0.25, -0.5, -0.75, -1.0), "iou_brt", 0.95),
+    "cartpole_resolved": Scoring("cartpole_resolved grid 51^4 (velocity axes stretched), its nodes",
+                                 (-0.8, -1.6, -2.4, -3.2), "iou_safe", 0.80),
+}  # fmt: skip
 
 
 def scores(learned: torch.Tensor, truth: torch.Tensor) -> dict[str, float]:
@@ -78,7 +99,7 @@ def _mean_and_spread(values: list[float]) -> dict[str, float]:
     return {"mean": sum(values) / len(values), "spread": (max(values) - min(values)) / 2}
 
 
-def _record(scored: dict, path: Path) -> dict:
+def _record(scored: dict, path: Path, headline: str) -> dict:
     """One network's headline figures, with what its run dir says of its training."""
     trained = {}
     for candidate in (path.parent / "summary.json", path.parent / "train_summary.json"):
@@ -101,11 +122,13 @@ def _record(scored: dict, path: Path) -> dict:
     return {
         "network": str(path),
         "reference": scored["reference"],
-        "iou": {t: m["iou_brt"] for t, m in per_time.items()},
-        "iou_mean": sum(m["iou_brt"] for m in per_time.values()) / len(per_time),
-        "iou_full_horizon": scored["mean_over_slices"]["iou_brt"],
+        "headline": headline,
+        "iou": {t: m[headline] for t, m in per_time.items()},
+        "iou_mean": sum(m[headline] for m in per_time.values()) / len(per_time),
+        "iou_full_horizon": scored["mean_over_slices"][headline],
         "false_safe": sum(m["false_safe"] for m in per_time.values()) / len(per_time),
         "iou_safe_set_mean": scored["mean_over_slices"]["iou_safe"],
+        "iou_brt_mean": scored["mean_over_slices"]["iou_brt"],
         "train_minutes": minutes,
         "warm_start": warm,
         "threads": trained.get("threads"),
@@ -113,25 +136,27 @@ def _record(scored: dict, path: Path) -> dict:
     }
 
 
-def _plot(rows: list[dict], path: Path) -> None:
+def _plot(rows: list[dict], path: Path, problem: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    sc = SCORINGS[problem]
     names = list(dict.fromkeys(r["network"] for r in rows))
     fig, ax = plt.subplots(figsize=(7, 3.6))
     width = 0.8 / len(names)
     for i, name in enumerate(names):
-        mine = [r for r in rows if r["network"] == name and r["t"] in TIMES]
-        xs = [TIMES.index(r["t"]) + i * width for r in mine]
-        ax.bar(xs, [r["iou_brt"] for r in mine], width, label=name)
-    ax.axhline(0.95, color="k", ls="--", lw=0.8, label="target 0.95")
-    ax.set_xticks([k + 0.4 - width / 2 for k in range(len(TIMES))], [f"t = {t:g} s" for t in TIMES])
-    ax.set_ylabel("IoU of the BRT {V < 0}")
+        mine = [r for r in rows if r["network"] == name and r["t"] in sc.times]
+        xs = [sc.times.index(r["t"]) + i * width for r in mine]
+        ax.bar(xs, [r[sc.headline] for r in mine], width, label=name)
+    ax.axhline(sc.target, color="k", ls="--", lw=0.8, label=f"target {sc.target:g}")
+    ticks = [k + 0.4 - width / 2 for k in range(len(sc.times))]
+    ax.set_xticks(ticks, [f"t = {t:g} s" for t in sc.times])
+    ax.set_ylabel("IoU of the BRT {V < 0}" if sc.headline == "iou_brt" else "IoU of {V >= 0}")
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=7, loc="lower left")
-    ax.set_title("Air3D: learned values against the 101^3 grid")
+    ax.set_title(f"{problem}: learned values against its grid truth")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -148,17 +173,24 @@ def main(argv: list[str] | None = None) -> None:
         help="the networks (seeds of one recipe) summary.json gives, mean and spread; "
         "default: the first one named",
     )
+    p.add_argument("--problem", choices=sorted(SCORINGS), default="air3d")
+    p.add_argument(
+        "--slice-stride", type=int, default=1, metavar="K",
+        help="the horizon mean over every K-th stored slice (default: all)",
+    )  # fmt: skip
     add_base_dir(p)
     args = p.parse_args(argv)
+    sc = SCORINGS[args.problem]
     sys.path.insert(0, str(REPO_ROOT / "experiments"))  # the user's module with Air3D
-    truth = load_cached_grid("air3d", args.base_dir)
-    nodes = truth.grid.states(torch.float64).reshape(-1, 3)
-    slices = [float(t) for t in truth.times.tolist() if t < 0]
+    truth = load_cached_grid(args.problem, args.base_dir)
+    nodes = truth.grid.states(torch.float64).reshape(-1, truth.grid.ndim)
+    stored = [float(t) for t in truth.times.tolist() if t < 0]
+    slices = stored[:: -args.slice_stride][::-1]  # every K-th, counted from the deadline
     rows = []
     for name, path in named_paths(args.networks):
         net = _load(path)
-        for t in sorted(set(slices) | set(TIMES)):
-            v_true = chunked_values(truth, nodes, t)
+        for t in sorted(set(slices) | set(sc.times)):
+            v_true = truth.at_time(t).reshape(-1).to(torch.float64)  # the truth's own nodes
             v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)
             rows.append({"network": name, "t": t, **scores(v_net, v_true)})
     keys = [k for k in rows[0] if k not in ("network", "t")]
@@ -166,8 +198,10 @@ def main(argv: list[str] | None = None) -> None:
     for name, _ in named_paths(args.networks):
         mine = [r for r in rows if r["network"] == name]
         summary[name] = {
-            "reference": "air3d grid 101^3 (deepra's WENO5 solver), its nodes",
-            "per_time": {f"{r['t']:g}": {k: r[k] for k in keys} for r in mine if r["t"] in TIMES},
+            "reference": sc.reference,
+            "per_time": {
+                f"{r['t']:g}": {k: r[k] for k in keys} for r in mine if r["t"] in sc.times
+            },
             "mean_over_slices": {
                 k: sum(r[k] for r in mine if r["t"] in slices) / len(slices) for k in keys
             },
@@ -179,10 +213,12 @@ def main(argv: list[str] | None = None) -> None:
     unknown = [n for n in picked if n not in paths]
     if unknown:
         raise SystemExit(f"--summary names {unknown}, not among the networks")
-    runs = [_record(summary[n], paths[n]) for n in picked]
+    runs = [_record(summary[n], paths[n], sc.headline) for n in picked]
     out = {
         "networks": [r["network"] for r in runs],
         "reference": runs[0]["reference"],
+        "headline": sc.headline,
+        "slices_in_horizon_mean": len(slices),
         **{
             k: _mean_and_spread([r[k] for r in runs])
             for k in (
@@ -206,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
     head = "| network | t | " + " | ".join(keys) + " |"
     lines = [head, "|" + "---|" * (len(keys) + 2)]
     for r in rows:
-        if r["t"] in TIMES:
+        if r["t"] in sc.times:
             vals = " | ".join(
                 f"{100 * r[k]:.2f} %" if "false" in k else f"{r[k]:.4f}" for k in keys
             )
@@ -217,7 +253,7 @@ def main(argv: list[str] | None = None) -> None:
         lines.append(f"| {name} | mean over slices | {vals} |")
     (args.out / "scores.md").write_text("\n".join(lines) + "\n")
     if args.plot:
-        _plot(rows, args.out / "scores.png")
+        _plot(rows, args.out / "scores.png", args.problem)
     print("\n".join(lines))
 
 
