@@ -136,6 +136,35 @@ def _record(scored: dict, path: Path, headline: str) -> dict:
     }
 
 
+def _ablation(summary: dict, paths: dict[str, Path], sc: Scoring, out: Path) -> None:
+    """One row per network (``ablation.md``, ``ablation.csv``): its minutes of training,
+    the headline IoU per time, over the four times and over the horizon, and the shares."""
+    table = []
+    for name, scored in summary.items():
+        rec = _record(scored, paths[name], sc.headline)
+        per_time = scored["per_time"].values()
+        row = {"row": name, "train_minutes": rec["train_minutes"]}
+        row.update({f"iou_{t}": v for t, v in rec["iou"].items()})
+        row.update({"iou_mean": rec["iou_mean"], "iou_full_horizon": rec["iou_full_horizon"]})
+        for k in ("false_safe", "false_safe_of_learned", "false_unsafe"):
+            row[k] = sum(m[k] for m in per_time) / len(per_time)
+        table.append(row)
+    with (out / "ablation.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    keys = list(table[0])[1:]
+    lines = ["| " + " | ".join(["row", *keys]) + " |", "|" + "---|" * (len(keys) + 1)]
+    for row in table:
+        cells = [
+            f"{row[k]:.1f}" if k == "train_minutes" else
+            f"{100 * row[k]:.3f} %" if k.startswith("false") else f"{row[k]:.3f}"
+            for k in keys
+        ]  # fmt: skip
+        lines.append("| " + " | ".join([row["row"], *cells]) + " |")
+    (out / "ablation.md").write_text("\n".join(lines) + "\n")
+
+
 def _plot(rows: list[dict], path: Path, problem: str) -> None:
     import matplotlib
 
@@ -235,6 +264,7 @@ def main(argv: list[str] | None = None) -> None:
         "per_seed": runs,
     }
     (args.out / "summary.json").write_text(json.dumps(out, indent=2) + "\n")
+    _ablation(summary, paths, sc, args.out)
     with (args.out / "scores.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["network", "t", *keys])
         w.writeheader()
