@@ -25,6 +25,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from deepra.config import check_keys, original_cwd, resolve_path, run_app
+from deepra.grid.io import GridSolve
 from deepra.neural.metrics import truth_and_evaluator
 from deepra.neural.runs import check_resume, finish_run, prepare_run
 from deepra.neural.settings import NeuralConfig
@@ -68,7 +69,8 @@ def run(
     truth, truth_from, evaluator = truth_and_evaluator(
         plain, problem, resolve_path(plain["cache_dir"], base_dir), neural.train.progress
     )
-    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume)
+    teacher = distill_teacher(plain, problem, neural, base_dir)
+    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume, teacher)
     if trainer.iteration:
         print(f"[train_value] resuming {checkpoint} at iteration {trainer.iteration}")
     m = neural.model
@@ -103,6 +105,29 @@ def run(
     print(f"[train_value] value {summary['value']}")
     print(f"[train_value] figure {summary['figure']}")
     return summary
+
+
+def distill_teacher(
+    plain: Mapping[str, Any], problem: Any, neural: NeuralConfig, base_dir: Path
+) -> Any:
+    """The grid solve of ``curriculum.distill_grid`` (cached; None without distillation):
+    the problem's grid box with that many nodes per axis, its solver and output times."""
+    shape = neural.curriculum.distill_grid
+    if not neural.curriculum.distill_iterations:
+        return None
+    grid = dict(plain["problem"]["grid"])
+    if len(shape) != len(grid["shape"]):
+        raise ValueError(
+            f"neural.curriculum.distill_grid needs {len(grid['shape'])} node counts (one per "
+            f"axis of problem.grid), got {list(shape)}"
+        )
+    coarse = {**plain, "problem": {**plain["problem"], "grid": {**grid, "shape": list(shape)}}}
+    value, path, cached = GridSolve.from_config(
+        coarse, base_dir, neural.train.progress, problem
+    ).run()
+    how = "from the cache" if cached else "solved"
+    print(f"[train_value] teacher: the grid solve on {list(shape)} nodes, {how}: {path}")
+    return value
 
 
 @hydra.main(config_path="../conf", config_name="train_value", version_base=None)

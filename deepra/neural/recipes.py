@@ -68,13 +68,19 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "near_level_share": 0.0,
         "near_level_pool": 4,
     },
-    "curriculum": {"pretrain_iterations": 2000, "widen_iterations": None},
+    "curriculum": {
+        "pretrain_iterations": 2000,
+        "widen_iterations": None,
+        "distill_iterations": 0,
+        "distill_grid": None,
+    },
     "optim": {
         "lr": 2.0e-5,
         "lr_final": 2.0e-5,
         "schedule": "constant",
         "betas": [0.9, 0.999],
         "grad_clip": None,
+        "refine_lr": None,
     },
     "train": {
         "iterations": 100000,
@@ -120,25 +126,45 @@ _SMALL = merge(
     },
 )
 
+_BACKUP = merge(
+    _SMALL,
+    {
+        "model": {"width": 128, "boundary": "construction", "terminal_decay": 0.1},
+        "loss": {"kind": "backup", "backup_dt": 0.1, "target_every": 360},
+        "sampling": {
+            "batch_size": 4000,
+            "near_target_share": 0.2,
+            "near_target_margin": 3.0,
+        },
+        "curriculum": {"widen_iterations": 36000},
+        "train": {"iterations": 40000, "threads": 1, "eval_every": 4000},
+    },
+)
+
+# the multi-fidelity warm start on the paper's cartpole: distil a 31^4 grid solve of the same
+# problem (its axes as the problem's grid: stretched velocities on cartpole_resolved), then
+# refine with the backup loss over the full horizon from a tenth of the learning rate
+_MULTIFIDELITY = merge(
+    _BACKUP,
+    {
+        "curriculum": {
+            "distill_iterations": 9000,
+            "distill_grid": [31, 31, 31, 31],
+            "pretrain_iterations": 0,
+            "widen_iterations": 1,
+        },
+        "optim": {"refine_lr": 1.0e-4},
+        "train": {"iterations": 24000},
+    },
+)
+
 PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType(
     {
         "deepreach_exact": _DEEPREACH_EXACT,
         "deepreach": merge(_DEEPREACH_EXACT, {"model": {"input": "raw", "boundary": "loss"}}),
         "small": _SMALL,
-        "backup": merge(
-            _SMALL,
-            {
-                "model": {"width": 128, "boundary": "construction", "terminal_decay": 0.1},
-                "loss": {"kind": "backup", "backup_dt": 0.1, "target_every": 360},
-                "sampling": {
-                    "batch_size": 4000,
-                    "near_target_share": 0.2,
-                    "near_target_margin": 3.0,
-                },
-                "curriculum": {"widen_iterations": 36000},
-                "train": {"iterations": 40000, "threads": 1, "eval_every": 4000},
-            },
-        ),
+        "backup": _BACKUP,
+        "multifidelity": _MULTIFIDELITY,
     }
 )
 

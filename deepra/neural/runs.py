@@ -41,16 +41,18 @@ def prepare_run(
     output_dir: str | Path,
     evaluator: Any = None,
     resume: bool | str = False,
+    teacher: ValueFunction | None = None,
 ) -> Trainer:
     """The :class:`Trainer` of a run in ``output_dir``, resumed from its checkpoint if there.
 
     ``resume``: ``False`` refuses a directory that holds a checkpoint, ``True`` needs one,
-    ``"auto"`` continues one if it is there.
+    ``"auto"`` continues one if it is there. ``teacher``: the labels of the distillation
+    iterations (``curriculum.distill_iterations``).
     """
     output_dir = Path(output_dir)
     checkpoint = check_resume(output_dir, resume)
     output_dir.mkdir(parents=True, exist_ok=True)
-    trainer = Trainer(problem_cfg, neural, output_dir, evaluator)
+    trainer = Trainer(problem_cfg, neural, output_dir, evaluator, teacher)
     if checkpoint.is_file():
         trainer.resume(checkpoint)
     return trainer
@@ -98,6 +100,7 @@ def train(
     grid: Grid | Mapping[str, Any] | None = None,
     output_dir: str | Path | None = None,
     truth: ValueFunction | None = None,
+    teacher: ValueFunction | None = None,
     resume: bool | str = False,
     eval_times: Sequence[float] | None = None,
     eval_states: int = 20000,
@@ -112,7 +115,8 @@ def train(
     ``outputs/train_value/<name>/<time>``) with checkpoints, TensorBoard, ``value.pt`` and
     ``summary.json``; with ``truth`` (any :class:`~deepra.value.ValueFunction`, e.g. a
     :class:`~deepra.grid.GridValue`) the metrics against it at ``eval_times`` (default: four
-    times over the horizon). ``grid`` (a :class:`~deepra.grid.Grid` or its config) bounds
+    times over the horizon). ``teacher``: a coarse value of the same problem, the labels of
+    the first ``curriculum.distill_iterations`` (the multi-fidelity warm start). ``grid`` (a :class:`~deepra.grid.Grid` or its config) bounds
     the states the network is trained on and scales its input; a problem config may carry it
     as its ``grid`` node.
     """
@@ -147,7 +151,7 @@ def train(
         truth, built, box.lo, box.hi, times, eval_states, 12345, dims, mid,
         [[box.lo[d], box.hi[d]] for d in dims], 101,
     )  # fmt: skip
-    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume)
+    trainer = prepare_run(problem_cfg, neural, output_dir, evaluator, resume, teacher)
     value, summary = finish_run(trainer, name)
     if value is None:
         raise KeyboardInterrupt(

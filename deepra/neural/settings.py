@@ -77,8 +77,32 @@ class CurriculumConfig:
 
     pretrain_iterations: int  # tau_max = 0 (boundary only) for these first iterations
     widen_iterations: int | None  # tau_max grows 0 -> horizon over these; null: the rest
+    # multi-fidelity warm start: the first distill_iterations regress V on a grid solve of
+    # the same problem with distill_grid nodes per axis (the teacher, solved and cached by
+    # the app; seconds to minutes where the reference takes an hour), over the whole
+    # horizon; pretrain and widen count from their end
+    distill_iterations: int = 0
+    distill_grid: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.distill_grid is not None:
+            try:
+                shape = tuple(int(n) for n in self.distill_grid)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"curriculum distill_grid must be a list of node counts or null, "
+                    f"got {self.distill_grid!r}"
+                ) from None
+            if not all(n >= 2 for n in shape):
+                raise ValueError(f"curriculum distill_grid needs >= 2 nodes per axis, got {shape}")
+            object.__setattr__(self, "distill_grid", shape)
+        if self.distill_iterations < 0:
+            raise ValueError("curriculum distill_iterations must be >= 0")
+        if self.distill_iterations and self.distill_grid is None:
+            raise ValueError(
+                "curriculum distill_iterations > 0 needs curriculum.distill_grid (the teacher "
+                "grid's nodes per axis, e.g. [31, 31, 31, 31])"
+            )
         if self.pretrain_iterations < 0:
             raise ValueError("curriculum pretrain_iterations must be >= 0")
         if self.widen_iterations is not None and self.widen_iterations < 0:
@@ -94,9 +118,14 @@ class OptimConfig:
     schedule: str  # constant | cosine
     betas: tuple[float, float]
     grad_clip: float | None  # max global gradient norm; null: no clipping
+    # after curriculum.distill_iterations the schedule starts again, from this rate (null:
+    # lr) down to lr_final: the loss changes from the teacher's labels to the dynamics
+    refine_lr: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        if self.refine_lr is not None and not self.refine_lr > 0:
+            raise ValueError(f"optim refine_lr must be > 0 or null, got {self.refine_lr}")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"unknown lr schedule {self.schedule!r}; expected one of {SCHEDULES}")
         if not self.lr > 0 or not self.lr_final >= 0:
@@ -200,6 +229,16 @@ class NeuralConfig:
                 "neural.train.compile needs neural.loss.derivatives reverse, tangent or jvp for "
                 "the residual loss: torch.compile cannot differentiate autograd's double backward"
             )
+        if self.curriculum.distill_iterations >= max(self.train.iterations, 1):
+            raise ValueError(
+                f"curriculum distill_iterations ({self.curriculum.distill_iterations}) must be "
+                f"below train.iterations ({self.train.iterations})"
+            )
+        if self.curriculum.distill_iterations and self.model.target_scale is not None:
+            raise ValueError(
+                "curriculum distill_iterations needs model.target_scale null: the teacher's "
+                "values are the problem's, not the rescaled target's"
+            )
         if self.model.boundary == "loss" and self.sampling.terminal_share <= 0:
             raise ValueError(
                 "model boundary 'loss' needs sampling.terminal_share > 0 (the boundary loss "
@@ -228,6 +267,8 @@ class NeuralConfig:
     def to_config(self) -> dict[str, Any]:
         out = {k: asdict(getattr(self, k)) for k in _PARTS}
         out["optim"]["betas"] = list(out["optim"]["betas"])
+        if out["curriculum"]["distill_grid"] is not None:
+            out["curriculum"]["distill_grid"] = list(out["curriculum"]["distill_grid"])
         return out
 
 
@@ -238,22 +279,33 @@ def recipe(name: str, **overrides: Any) -> NeuralConfig:
 
 
 def time_range(cfg: NeuralConfig, horizon: float, iteration: int) -> float:
-    """``tau_max`` at an iteration: 0 while pretraining, then linear up to the horizon."""
+    """``tau_max`` at an iteration: the horizon while distilling, 0 while pretraining, then
+    linear up to the horizon."""
     c = cfg.curriculum
-    k = iteration - c.pretrain_iterations
+    if iteration < c.distill_iterations:
+        return horizon
+    k = iteration - c.distill_iterations - c.pretrain_iterations
     if k < 0:
         return 0.0
     width = c.widen_iterations
     if width is None:
-        width = cfg.train.iterations - c.pretrain_iterations
+        width = cfg.train.iterations - c.distill_iterations - c.pretrain_iterations
     if width <= 0:
         return horizon
     return horizon * min(1.0, (k + 1) / width)
 
 
 def learning_rate(cfg: NeuralConfig, iteration: int) -> float:
-    o = cfg.optim
+    """The rate at an iteration: constant, or cosine from ``lr`` to ``lr_final``; with a
+    distillation phase, one cosine over it and another from ``refine_lr`` over the rest."""
+    o, d, n = cfg.optim, cfg.curriculum.distill_iterations, cfg.train.iterations
+    start = o.lr
+    if iteration >= d > 0:
+        start = o.lr if o.refine_lr is None else o.refine_lr
+        iteration, n = iteration - d, n - d
+    elif d > 0:
+        n = d
     if o.schedule == "constant":
-        return o.lr
-    frac = min(1.0, iteration / max(cfg.train.iterations, 1))
-    return o.lr_final + (o.lr - o.lr_final) * 0.5 * (1 + math.cos(math.pi * frac))
+        return start
+    frac = min(1.0, iteration / max(n, 1))
+    return o.lr_final + (start - o.lr_final) * 0.5 * (1 + math.cos(math.pi * frac))

@@ -41,7 +41,7 @@ from deepra.neural.loss import (
     reduce,
     residual,
 )
-from deepra.neural.model import ValueNetwork
+from deepra.neural.model import ValueNetwork, squash
 from deepra.neural.sampling import Sampler
 from deepra.neural.settings import (
     RESUMABLE_CHANGES,
@@ -61,6 +61,7 @@ from deepra.neural.value import (
     save_network,
 )
 from deepra.problem import _plain
+from deepra.value import ValueFunction
 
 CHECKPOINT = "checkpoint.pt"
 FINAL = "value.pt"
@@ -70,7 +71,9 @@ class Trainer:
     """One training run in ``output_dir`` (``checkpoint.pt``, ``value.pt``, ``tensorboard/``).
 
     ``evaluator`` (e.g. :class:`deepra.neural.metrics.Evaluator`) is called with the current
-    :class:`NeuralValue` for metrics (``.metrics``) and images (``.figure``).
+    :class:`NeuralValue` for metrics (``.metrics``) and images (``.figure``). ``teacher``
+    (any :class:`~deepra.value.ValueFunction`, a coarse grid solve of the same problem)
+    gives the labels of the ``curriculum.distill_iterations`` first iterations.
     """
 
     def __init__(
@@ -79,11 +82,18 @@ class Trainer:
         cfg: NeuralConfig,
         output_dir: str | Path,
         evaluator: Any = None,
+        teacher: ValueFunction | None = None,
     ) -> None:
         self.problem_cfg = _plain(dict(problem_cfg))
         self.cfg = cfg
         self.output_dir = Path(output_dir)
         self.evaluator = evaluator
+        if cfg.curriculum.distill_iterations and teacher is None:
+            raise ValueError(
+                "curriculum distill_iterations > 0 needs a teacher: a value function of the "
+                "same problem (train_value solves it on curriculum.distill_grid)"
+            )
+        self.teacher = teacher
         run = cfg.train
         self.device = run.torch_device()
         torch.manual_seed(run.seed)  # the initial weights
@@ -133,7 +143,10 @@ class Trainer:
         x, tau = self.sampler.sample(tau_max)
         pretraining = it < cfg.curriculum.pretrain_iterations
         out: dict[str, Tensor | float] = {"curriculum/tau_max": tau_max, "lr": lr}
-        if cfg.loss.kind == "backup":
+        if it < cfg.curriculum.distill_iterations:
+            loss = self._distill_loss(x, tau)
+            out["loss/distill"] = loss
+        elif cfg.loss.kind == "backup":
             if self.target is None or it % cfg.loss.target_every == 0:
                 self._refresh_target()
             loss = self._backup(x, tau)
@@ -168,6 +181,13 @@ class Trainer:
         cfg = self.cfg
         d = derivatives(self.model, x, -tau, True, cfg.loss.derivatives)
         return d.value, reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+
+    def _distill_loss(self, x: Tensor, tau: Tensor) -> Tensor:
+        """The regression on the teacher's values (squashed like the network's)."""
+        with torch.no_grad():
+            y = self.teacher.value(x.double(), -tau.double())
+            y = squash(torch.as_tensor(y, device=x.device), self.cfg.model.squash).to(x.dtype)
+        return reduce(self.model(x, tau) - y, self.cfg.loss.norm)
 
     def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The backup loss at a batch, target included (what ``train.compile`` compiles)."""
@@ -232,9 +252,14 @@ class Trainer:
         if not isinstance(training, dict):
             raise CheckpointError(f"{path} holds a final network, not a training checkpoint")
         check_problem(payload["problem"], self.problem_cfg, str(path))
+        saved = training["neural"]
+        try:  # a checkpoint from before a key existed has its default, which it ran with
+            saved = NeuralConfig.from_config(saved).to_config()
+        except (ValueError, TypeError):
+            pass  # the differences below name what no longer parses
         diff = [
             d
-            for d in config_differences(training["neural"], self.cfg.to_config())
+            for d in config_differences(saved, self.cfg.to_config())
             if d.split(":")[0] not in RESUMABLE_CHANGES
         ]
         if diff:

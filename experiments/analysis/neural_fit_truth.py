@@ -21,6 +21,7 @@ squashed problem (deepra.neural.model.squash), same zero level set.
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from pathlib import Path
@@ -40,7 +41,9 @@ from deepra.problem import problem_from_config
 from experiments.analysis.common import add_base_dir, parser
 
 
-def main(out: Path, overrides: list[str], evaluate_only: bool, base_dir: Path) -> None:
+def main(
+    out: Path, overrides: list[str], evaluate_only: bool, base_dir: Path, minutes: float | None
+) -> None:
     defaults = [d for d in ("problem=cartpole", "neural=backup")
                 if not any(o.startswith(d.split("=")[0] + "=") for o in overrides)]  # fmt: skip
     plain = app_config("train_value", [*defaults, *overrides])
@@ -60,7 +63,7 @@ def main(out: Path, overrides: list[str], evaluate_only: bool, base_dir: Path) -
     if evaluate_only:
         summary = json.loads((out / "summary.json").read_text())
     else:
-        summary = {**meta, **fit(problem_cfg, neural, truth, out, meta)}
+        summary = {**meta, **fit(problem_cfg, neural, truth, out, meta, minutes)}
     value = NeuralValue.load(out / "value.pt", problem_cfg)
     per_time = evaluator.per_time(value)
     summary["recipe"] = "supervised on the grid truth (a capacity check, not a recipe): " + (
@@ -78,9 +81,19 @@ def main(out: Path, overrides: list[str], evaluate_only: bool, base_dir: Path) -
 
 
 def fit(
-    problem_cfg: dict, neural: NeuralConfig, truth: Any, out: Path, meta: dict
+    problem_cfg: dict,
+    neural: NeuralConfig,
+    truth: Any,
+    out: Path,
+    meta: dict,
+    minutes: float | None = None,
 ) -> dict[str, Any]:
-    """Regress the recipe's network on the truth; write ``out/value.pt``."""
+    """Regress the recipe's network on the truth; write ``out/value.pt``.
+
+    With ``minutes`` the fit stops after that much training time instead of after
+    ``train.iterations``, and the learning-rate schedule follows the share of the time spent
+    (as if the run had ``train.iterations`` iterations): variants compared at equal wall time.
+    """
     torch.set_num_threads(neural.train.threads or torch.get_num_threads())
     torch.manual_seed(neural.train.seed)
     model = build_network(problem_cfg, neural.model)
@@ -90,9 +103,19 @@ def fit(
     opt = torch.optim.Adam(model.parameters(), lr=neural.optim.lr, betas=neural.optim.betas)
     horizon = model.problem.horizon
     start, n = time.perf_counter(), neural.train.iterations
-    for it in tqdm(range(n), mininterval=30, desc="fit_truth"):
+    budget = None if minutes is None else 60.0 * minutes
+    done = 0
+    for it in tqdm(
+        range(n) if budget is None else itertools.count(), mininterval=30, desc="fit_truth"
+    ):
+        if budget is not None:
+            spent = time.perf_counter() - start
+            if spent >= budget:
+                break
+            it = int(n * spent / budget)  # the schedule's position  # noqa: PLW2901
         for group in opt.param_groups:
             group["lr"] = learning_rate(neural, it)
+        done += 1
         x, tau = sampler.sample(horizon)
         with torch.no_grad():
             y = squash(truth.value(x.double(), -tau.double()), neural.model.squash).float()
@@ -103,7 +126,7 @@ def fit(
     seconds = time.perf_counter() - start
     out.mkdir(parents=True, exist_ok=True)
     save_network(model, problem_cfg, out / "value.pt", metadata=meta)
-    return {"iterations": n, "train_seconds": seconds, "last_loss": float(loss.detach())}
+    return {"iterations": done, "train_seconds": seconds, "last_loss": float(loss.detach())}
 
 
 if __name__ == "__main__":
@@ -111,6 +134,10 @@ if __name__ == "__main__":
     p.add_argument("out", type=Path, metavar="OUT", help="the results directory written")
     p.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train_value.yaml")
     p.add_argument("--evaluate", action="store_true", help="only re-evaluate OUT/value.pt")
+    p.add_argument(
+        "--minutes", type=float, metavar="M",
+        help="train for M minutes (the schedule by time) instead of train.iterations",
+    )  # fmt: skip
     add_base_dir(p)
     a = p.parse_intermixed_args()
-    main(a.out, a.overrides, a.evaluate, a.base_dir)
+    main(a.out, a.overrides, a.evaluate, a.base_dir, a.minutes)

@@ -48,6 +48,37 @@ def test_learning_rate_schedules():
     assert learning_rate(const, 17) == const.optim.lr
 
 
+def test_distillation_phase_has_its_own_time_range_and_schedule():
+    cfg = neural_config(
+        overrides=[
+            "neural.train.iterations=300",
+            "neural.curriculum.distill_iterations=100",
+            "neural.curriculum.distill_grid=[11,11]",
+            "neural.curriculum.pretrain_iterations=10",
+            "neural.curriculum.widen_iterations=100",
+            "neural.optim.refine_lr=1e-4",
+        ]
+    )
+    # distilling: the whole horizon; then the curriculum counts from its end
+    assert time_range(cfg, 2.0, 0) == time_range(cfg, 2.0, 99) == 2.0
+    assert time_range(cfg, 2.0, 100) == time_range(cfg, 2.0, 109) == 0.0
+    assert time_range(cfg, 2.0, 110) == pytest.approx(2.0 / 100)
+    assert time_range(cfg, 2.0, 209) == pytest.approx(2.0)
+    o = cfg.optim
+    assert learning_rate(cfg, 0) == pytest.approx(o.lr)
+    assert learning_rate(cfg, 50) == pytest.approx((o.lr + o.lr_final) / 2)
+    assert learning_rate(cfg, 100) == pytest.approx(1e-4)  # the second schedule's start
+    assert learning_rate(cfg, 200) == pytest.approx((1e-4 + o.lr_final) / 2)
+    assert learning_rate(cfg, 300) == pytest.approx(o.lr_final)
+    with pytest.raises(ValueError, match="needs a teacher"):
+        Trainer(train_config()["problem"], cfg, "unused")
+    with pytest.raises(ValueError, match="below train.iterations"):
+        neural_config(overrides=["neural.curriculum.distill_iterations=30",
+                                 "neural.curriculum.distill_grid=[11,11]"])  # fmt: skip
+    with pytest.raises(ValueError, match=">= 2 nodes"):
+        neural_config(overrides=["neural.curriculum.distill_grid=[11,1]"])
+
+
 def test_sampler_bounds_terminal_share_and_near_sets():
     cfg = neural_config(
         "cartpole",

@@ -95,6 +95,41 @@ def test_double_integrator_backup_loss_trains_to_iou_095(tmp_path):
     assert "loss/backup" in summary["last"]
 
 
+def test_multi_fidelity_recipe_distils_a_coarse_grid_then_refines(trained, tmp_path, capsys):
+    """curriculum.distill_*: the app solves the teacher on a coarse grid (cached), the first
+    iterations regress on it, the rest use the backup loss; scored against the fine truth."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    for solved in (trained[0] / "cache").glob("grid-*.pt"):  # the fine truth, solved once
+        (cache / solved.name).symlink_to(solved)
+    mf = [
+        *DI, f"cache_dir={cache}", "neural.loss.kind=backup",
+        "neural.train.eval_every=0", "neural.train.image_every=0",
+        "neural.train.iterations=3000", "neural.curriculum.distill_iterations=1500",
+        "neural.curriculum.distill_grid=[31,31]", "neural.curriculum.pretrain_iterations=0",
+        "neural.curriculum.widen_iterations=0", "neural.optim.refine_lr=2e-4",
+        "neural.model.boundary=construction",
+    ]  # fmt: skip
+    app = load_experiment("train_value")
+    summary = app.run(_compose("train_value", mf), tmp_path / "run")
+    ms = summary["metrics_mean"]["states"]
+    print(f"\nDI multi-fidelity: IoU {ms['iou']:.4f}, false-safe {100 * ms['false_safe']:.2f} %")
+    assert ms["iou"] >= 0.95 and ms["false_safe"] < 0.01
+    assert "loss/backup" in summary["last"] and summary["iterations"] == 3000
+    out = capsys.readouterr().out
+    assert "teacher: the grid solve on [31, 31] nodes, solved" in out
+    assert len(list(cache.glob("grid-*.pt"))) == 2  # the truth and the teacher
+    with pytest.raises(ValueError, match="needs 2 node counts"):
+        app.run(
+            _compose("train_value", [*mf, "neural.curriculum.distill_grid=[31,31,31]"]),
+            tmp_path / "run3",
+        )
+    with pytest.raises(ValueError, match="needs curriculum.distill_grid"):
+        app.run(
+            _compose("train_value", [*mf, "neural.curriculum.distill_grid=null"]), tmp_path / "r4"
+        )
+
+
 def test_tensorboard_has_scalars_and_images(trained):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

@@ -1,0 +1,14 @@
+# The multi-fidelity CPU recipe for the paper's cartpole (problem=cartpole_resolved): the
+# backup recipe's 3 x 128 SIREN first regressed on a 31^4 grid solve of the same problem
+# (curriculum.distill_grid; the app solves and caches it, about 10 minutes on one core), then
+# refined with the one-step backup loss over the full horizon (optim.refine_lr 1e-4 down to
+# 1e-5). Scored against the 51^4 cartpole_resolved grid: experiments/results/neural/cartpole/.
+#
+#   python experiments/train_value.py problem=cartpole_resolved neural=multifidelity
+#
+# For another problem set curriculum.distill_grid to one node count per axis of its grid.
+# Every value lives in code (deepra/neural/recipes.py, preset "multifidelity"); this file
+# selects it, and any key below overrides it.
+defaults:
+  - preset_multifidelity
+  - _self_
