@@ -19,4 +19,3 @@ def test_scores_count_the_sets_by_hand():
     assert s["false_unsafe"] == pytest.approx(1 / 5)  # node 3
     same = scores(truth, truth)
     assert same["iou_safe"] == same["iou_brt"] == 1.0 and same["false_safe"] == 0.0
-
