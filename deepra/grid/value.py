@@ -80,6 +80,14 @@ class GridValue(ValueFunction):
         return k, w, dt
 
     def evaluate(self, x: Tensor, t: Tensor | float) -> ValueEvaluation:
+        return self._interpolate(x, t, derivatives=True)
+
+    def value(self, x: Tensor, t: Tensor | float) -> Tensor:
+        """``V`` alone: the same interpolant without the gradient's work (a third of the
+        cost on four axes), for callers that need no derivatives (labels, scores)."""
+        return self._interpolate(x, t, derivatives=False).value
+
+    def _interpolate(self, x: Tensor, t: Tensor | float, derivatives: bool) -> ValueEvaluation:
         x, t = self._check_inputs(x, t)
         batch = x.shape[:-1]
         xf = x.reshape(-1, self.state_dim).to(torch.float64)
@@ -115,8 +123,10 @@ class GridValue(ValueFunction):
         if xf.device not in self._flat:  # copy the table to a new device once, not per call
             self._flat[xf.device] = next(iter(self._flat.values())).to(xf.device)
         flat = self._flat[xf.device]
-        nt = flat.shape[0]
+        nt, per_slice = flat.shape
         k1 = (k + 1).clamp(max=nt - 1)
+        # flat indices and torch.take: 2-D advanced indexing is ~30x slower on CPU
+        row_lo, row_hi = k * per_slice, k1 * per_slice
         val = torch.zeros_like(outside)
         val_hi = torch.zeros_like(outside)
         grad = torch.zeros(xf.shape[0], n, dtype=torch.float64, device=xf.device)
@@ -129,11 +139,13 @@ class GridValue(ValueFunction):
                     j = torch.remainder(j, a.n)
                 idx = idx + j * self._strides[i]
                 w = w * (frac[i] if corner[i] else 1 - frac[i])
-            v_lo = flat[k, idx].to(torch.float64)
-            v_hi = flat[k1, idx].to(torch.float64)
-            v_t = (1 - wt) * v_lo + wt * v_hi
+            v_lo = torch.take(flat, row_lo + idx).to(torch.float64)
+            v_hi = torch.take(flat, row_hi + idx).to(torch.float64)
             val = val + w * v_lo
             val_hi = val_hi + w * v_hi
+            if not derivatives:
+                continue
+            v_t = (1 - wt) * v_lo + wt * v_hi
             for i in range(n):
                 # d(weight)/d(frac_i): the product over the other axes, with sign of the corner
                 wi = torch.ones_like(outside)

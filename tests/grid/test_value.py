@@ -91,6 +91,9 @@ def test_interpolation_matches_scipy_on_random_data():
     np.testing.assert_allclose(
         gv.time_derivative(torch.tensor(x), -0.2).numpy(), (ref[1] - ref[0]) / 0.4, atol=1e-10
     )
+    # value() skips the derivatives' work; evaluate() gives the same value
+    t = torch.tensor(rng.uniform(-1.0, 0.0, 300))
+    assert torch.equal(gv.value(torch.tensor(x), t), gv.evaluate(torch.tensor(x), t).value)
 
 
 def test_batched_shapes_and_per_sample_times():
