@@ -18,6 +18,7 @@ weight adapted from the ratio of the two losses' parameter-gradient norms.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -58,8 +59,19 @@ class LossConfig:
     # how V's input derivatives are taken (deepra.neural.derivatives; the same numbers up to
     # float rounding): autograd (double backward) | reverse | tangent | jvp
     derivatives: str = "autograd"
+    # time marching by causal weights (Wang, Sankaran and Perdikaris, 2022): the batch is cut
+    # into causal_bins bins of time-to-go; bin k's loss counts with the weight
+    # exp(-causal_eps * (the losses of the bins before it)), so the times near the deadline
+    # converge before the later ones are learned on. 0: off (the plain mean)
+    causal_eps: float = 0.0
+    causal_bins: int = 16
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.causal_eps) and self.causal_eps >= 0) or self.causal_bins < 1:
+            raise ValueError(
+                f"loss causal_eps must be finite and >= 0 and causal_bins >= 1, got "
+                f"{self.causal_eps}, {self.causal_bins}"
+            )
         if self.derivatives not in ROUTES:
             raise ValueError(
                 f"unknown loss derivatives {self.derivatives!r} (neural.loss.derivatives); "
@@ -193,6 +205,24 @@ def reduce(r: Tensor, norm: str) -> Tensor:
     if norm == "l2":
         return r.square().mean()
     raise ValueError(f"unknown loss norm {norm!r}; expected one of {NORMS}")
+
+
+def causal_reduce(
+    r: Tensor, tau: Tensor, horizon: float, norm: str, eps: float, bins: int
+) -> tuple[Tensor, Tensor]:
+    """The causally weighted loss over ``bins`` equal bins of ``tau`` in ``[0, horizon]``,
+    and the weights (``LossConfig.causal_eps``): bin ``k``'s mean error counts with
+    ``exp(-eps * sum_{j<k} L_j)``, the weights held constant (no gradient), averaged over the
+    bins that hold samples. ``eps = 0`` is the mean of the bins' means."""
+    e = r.abs() if norm == "l1" else r.square()
+    k = (tau.to(e.dtype) * (bins / horizon)).long().clamp(0, bins - 1)
+    sums = e.new_zeros(bins).index_add(0, k, e)
+    counts = e.new_zeros(bins).index_add(0, k, torch.ones_like(e))
+    per_bin = sums / counts.clamp(min=1)
+    before = torch.cumsum(per_bin.detach(), 0) - per_bin.detach()
+    w = torch.exp(-eps * before)
+    filled = (counts > 0).to(e.dtype)
+    return (w * per_bin * filled).sum() / filled.sum().clamp(min=1), w
 
 
 def grad_norm(loss: Tensor, params: list[nn.Parameter]) -> Tensor:

@@ -55,6 +55,8 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "adaptive_momentum": 0.9,
         "max_boundary_weight": 1.0e4,
         "derivatives": "autograd",
+        "causal_eps": 0.0,
+        "causal_bins": 16,
     },
     "sampling": {
         "batch_size": 65000,

@@ -37,6 +37,7 @@ from deepra.compiling import compile_or_eager
 from deepra.neural.loss import (
     AdaptiveWeight,
     backup_target,
+    causal_reduce,
     derivatives,
     reduce,
     residual,
@@ -180,7 +181,7 @@ class Trainer:
         """``V`` and the PDE loss at a batch (what ``train.compile`` compiles)."""
         cfg = self.cfg
         d = derivatives(self.model, x, -tau, True, cfg.loss.derivatives)
-        return d.value, reduce(residual(self.problem, x, d, cfg.model.squash), cfg.loss.norm)
+        return d.value, self._reduce(residual(self.problem, x, d, cfg.model.squash), tau)
 
     def _distill_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The regression on the teacher's values (squashed like the network's)."""
@@ -202,7 +203,15 @@ class Trainer:
             self.older if cfg.loss.pessimistic else None,
             cfg.loss.derivatives,
         )
-        return reduce(self.model(x, tau) - y, cfg.loss.norm)
+        return self._reduce(self.model(x, tau) - y, tau)
+
+    def _reduce(self, r: Tensor, tau: Tensor) -> Tensor:
+        """The PDE or backup loss of the errors ``r``: their mean, or causally weighted."""
+        c = self.cfg.loss
+        if c.causal_eps == 0:
+            return reduce(r, c.norm)
+        loss, _ = causal_reduce(r, tau, self.problem.horizon, c.norm, c.causal_eps, c.causal_bins)
+        return loss
 
     def _refresh_target(self) -> None:
         if self.target is None:

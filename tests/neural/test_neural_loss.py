@@ -6,19 +6,21 @@ import math
 
 import pytest
 import torch
-from neural_helpers import network, neural_config
+from neural_helpers import network, neural_config, train_config
 
 from deepra.dynamics import DoubleIntegrator
 from deepra.neural.loss import (
     AdaptiveWeight,
     Derivatives,
     backup_target,
+    causal_reduce,
     derivatives,
     grad_norm,
     reduce,
     residual,
     vi_residual,
 )
+from deepra.neural.trainer import Trainer
 from deepra.problem import Mode, ReachAvoidProblem, problem_from_config
 from deepra.sets import Box, Complement
 
@@ -139,6 +141,30 @@ def test_reduce_norms():
     assert float(reduce(r, "l2")) == 5.0
     with pytest.raises(ValueError, match="unknown loss norm"):
         reduce(r, "linf")
+
+
+def test_causal_weights_by_hand():
+    # two bins of tau in [0, 2]: errors 1 and 3 in the first, 2 in the second
+    r = torch.tensor([1.0, -3.0, 2.0], requires_grad=True)
+    tau = torch.tensor([0.2, 0.9, 1.5])
+    plain, w = causal_reduce(r, tau, 2.0, "l1", 0.0, 2)
+    assert float(plain) == pytest.approx((2.0 + 2.0) / 2) and w.tolist() == [1.0, 1.0]
+    loss, w = causal_reduce(r, tau, 2.0, "l1", 0.5, 2)
+    # bin 0's mean is 2: bin 1 counts with exp(-0.5 * 2)
+    assert w.tolist() == pytest.approx([1.0, math.exp(-1.0)])
+    assert float(loss) == pytest.approx((2.0 + math.exp(-1.0) * 2.0) / 2)
+    loss.backward()  # the weights carry no gradient: d loss / d r_i = w_bin sign(r_i) / (2 n_bin)
+    assert r.grad.tolist() == pytest.approx([0.25, -0.25, math.exp(-1.0) / 2])
+    # an empty bin neither counts in the mean nor breaks the weights; l2 squares
+    sq, w = causal_reduce(torch.tensor([2.0]), torch.tensor([1.9]), 2.0, "l2", 1.0, 4)
+    assert float(sq) == pytest.approx(4.0) and w.tolist() == [1.0, 1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="causal_eps"):
+        neural_config(overrides=["neural.loss.causal_eps=-1"])
+    # the trainer's losses go through it (double integrator: horizon 2 s)
+
+    cfg = neural_config(overrides=["neural.loss.causal_eps=0.5", "neural.loss.causal_bins=2"])
+    trainer = Trainer(train_config()["problem"], cfg, "unused")
+    assert float(trainer._reduce(r.detach(), tau)) == pytest.approx(float(loss))
 
 
 def test_adaptive_weight_is_the_gradient_norm_ratio():
