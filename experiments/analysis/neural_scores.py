@@ -17,7 +17,9 @@ there every value is the exact terminal one):
 ``cartpole_resolved`` (the resolved 51^4 grid, times -0.8 ... -3.2 s, every
 ``--slice-stride``-th stored slice in the horizon mean). A ``NAME=PATH`` may also be a grid
 artifact (a coarser solve, say): it is scored the same way, interpolated onto the nodes. With
-``--plot`` the headline IoU per time and row goes to ``<out>/scores.png``.
+``--plot`` the headline IoU per time and row goes to ``<out>/scores.png``. Each network's
+rows are kept in ``<out>/scored/``: rerun with one more network, the others are read back
+(while their file, the times and the problem are the same).
 
 Writes ``<out>/scores.json``, ``.csv`` and ``.md``, and ``<out>/summary.json`` for the first
 network named (or the seeds ``--summary`` lists: mean and spread, and each seed's figures):
@@ -216,12 +218,24 @@ def main(argv: list[str] | None = None) -> None:
     stored = [float(t) for t in truth.times.tolist() if t < 0]
     slices = stored[:: -args.slice_stride][::-1]  # every K-th, counted from the deadline
     rows = []
+    times = sorted(set(slices) | set(sc.times))
+    args.out.mkdir(parents=True, exist_ok=True)
     for name, path in named_paths(args.networks):
-        net = _load(path)
-        for t in sorted(set(slices) | set(sc.times)):
+        # a row already scored (same file, same times, same truth) is read back, not redone
+        key = {"path": str(path.resolve()), "mtime": path.stat().st_mtime, "times": times,
+               "problem": args.problem}  # fmt: skip
+        cached = args.out / "scored" / f"{name.replace('/', '__')}.json"
+        if cached.is_file() and json.loads(cached.read_text())["key"] == key:
+            rows += json.loads(cached.read_text())["rows"]
+            continue
+        net, mine = _load(path), []
+        for t in times:
             v_true = truth.at_time(t).reshape(-1).to(torch.float64)  # the truth's own nodes
             v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)
-            rows.append({"network": name, "t": t, **scores(v_net, v_true)})
+            mine.append({"network": name, "t": t, **scores(v_net, v_true)})
+        cached.parent.mkdir(exist_ok=True)
+        cached.write_text(json.dumps({"key": key, "rows": mine}) + "\n")
+        rows += mine
     keys = [k for k in rows[0] if k not in ("network", "t")]
     summary = {}
     for name, _ in named_paths(args.networks):
