@@ -19,7 +19,7 @@ there every value is the exact terminal one):
 artifact (a coarser solve, say): it is scored the same way, interpolated onto the nodes. With
 ``--plot`` the headline IoU per time and row goes to ``<out>/scores.png``. Each network's
 rows are kept in ``<out>/scored/``: rerun with one more network, the others are read back
-(while their file, the times and the problem are the same).
+(while their file's contents, the times and the problem are the same).
 
 Writes ``<out>/scores.json``, ``.csv`` and ``.md``, and ``<out>/summary.json`` for the first
 network named (or the seeds ``--summary`` lists: mean and spread, and each seed's figures):
@@ -33,6 +33,7 @@ the cache (``experiments/solve_grid.py problem=P`` first).
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import sys
 from dataclasses import dataclass
@@ -85,6 +86,14 @@ def scores(learned: torch.Tensor, truth: torch.Tensor) -> dict[str, float]:
         "false_safe_of_learned": fs / max(int(ls.sum()), 1),
         "false_unsafe": int((~ls & ts).sum()) / n,
     }
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _load(path: Path):
@@ -222,8 +231,7 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     for name, path in named_paths(args.networks):
         # a row already scored (same file, same times, same truth) is read back, not redone
-        key = {"path": str(path.resolve()), "mtime": path.stat().st_mtime, "times": times,
-               "problem": args.problem}  # fmt: skip
+        key = {"sha256": _sha256(path), "times": times, "problem": args.problem}
         cached = args.out / "scored" / f"{name.replace('/', '__')}.json"
         if cached.is_file() and json.loads(cached.read_text())["key"] == key:
             rows += json.loads(cached.read_text())["rows"]
