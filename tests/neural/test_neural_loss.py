@@ -148,11 +148,11 @@ def test_causal_weights_by_hand():
     r = torch.tensor([1.0, -3.0, 2.0], requires_grad=True)
     tau = torch.tensor([0.2, 0.9, 1.5])
     plain, w = causal_reduce(r, tau, 2.0, "l1", 0.0, 2)
-    assert float(plain) == pytest.approx((2.0 + 2.0) / 2) and w.tolist() == [1.0, 1.0]
+    assert float(plain.detach()) == pytest.approx((2.0 + 2.0) / 2) and w.tolist() == [1.0, 1.0]
     loss, w = causal_reduce(r, tau, 2.0, "l1", 0.5, 2)
     # bin 0's mean is 2: bin 1 counts with exp(-0.5 * 2)
     assert w.tolist() == pytest.approx([1.0, math.exp(-1.0)])
-    assert float(loss) == pytest.approx((2.0 + math.exp(-1.0) * 2.0) / 2)
+    assert float(loss.detach()) == pytest.approx((2.0 + math.exp(-1.0) * 2.0) / 2)
     loss.backward()  # the weights carry no gradient: d loss / d r_i = w_bin sign(r_i) / (2 n_bin)
     assert r.grad.tolist() == pytest.approx([0.25, -0.25, math.exp(-1.0) / 2])
     # an empty bin neither counts in the mean nor breaks the weights; l2 squares
