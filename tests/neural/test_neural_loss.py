@@ -161,10 +161,9 @@ def test_causal_weights_by_hand():
     with pytest.raises(ValueError, match="causal_eps"):
         neural_config(overrides=["neural.loss.causal_eps=-1"])
     # the trainer's losses go through it (double integrator: horizon 2 s)
-
     cfg = neural_config(overrides=["neural.loss.causal_eps=0.5", "neural.loss.causal_bins=2"])
     trainer = Trainer(train_config()["problem"], cfg, "unused")
-    assert float(trainer._reduce(r.detach(), tau)) == pytest.approx(float(loss))
+    assert float(trainer._reduce(r.detach(), tau)) == pytest.approx(float(loss.detach()))
 
 
 def test_adaptive_weight_is_the_gradient_norm_ratio():
