@@ -155,7 +155,7 @@ class GridValue(ValueFunction):
                 grad[:, i] = grad[:, i] + (1.0 if corner[i] else -1.0) * wi * v_t
         value = (1 - wt) * val + wt * val_hi
         dvdt = (val_hi - val) / tdt
-        for i in range(n):
+        for i in range(n if derivatives else 0):
             grad[:, i] = grad[:, i] * dpos_dx[i]
         value = torch.where(outside > 0, torch.minimum(value, -outside), value)
         out_dtype = x.dtype

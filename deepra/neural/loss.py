@@ -29,6 +29,7 @@ from torch import Tensor, nn
 from deepra.neural.derivatives import ROUTES, Derivatives, derivatives
 from deepra.neural.model import ValueNetwork, dataclass_from_config, squash
 from deepra.problem import Mode, ReachAvoidProblem
+from deepra.value import ValueFunction
 
 NORMS = ("l1", "l2")
 KINDS = ("residual", "backup")
@@ -205,6 +206,13 @@ def reduce(r: Tensor, norm: str) -> Tensor:
     if norm == "l2":
         return r.square().mean()
     raise ValueError(f"unknown loss norm {norm!r}; expected one of {NORMS}")
+
+
+def teacher_values(teacher: ValueFunction, x: Tensor, tau: Tensor, c: float | None) -> Tensor:
+    """A teacher's values at ``(x, tau)`` as labels: without gradients, squashed like the
+    network's (``model.squash``), in ``x``'s dtype (the distillation phase's regression)."""
+    with torch.no_grad():
+        return squash(teacher.value(x.double(), -tau.double()), c).to(x.dtype)
 
 
 def causal_reduce(

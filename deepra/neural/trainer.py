@@ -41,8 +41,9 @@ from deepra.neural.loss import (
     derivatives,
     reduce,
     residual,
+    teacher_values,
 )
-from deepra.neural.model import ValueNetwork, squash
+from deepra.neural.model import ValueNetwork
 from deepra.neural.sampling import Sampler
 from deepra.neural.settings import (
     RESUMABLE_CHANGES,
@@ -185,9 +186,7 @@ class Trainer:
 
     def _distill_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The regression on the teacher's values (squashed like the network's)."""
-        with torch.no_grad():
-            y = self.teacher.value(x.double(), -tau.double())
-            y = squash(torch.as_tensor(y, device=x.device), self.cfg.model.squash).to(x.dtype)
+        y = teacher_values(self.teacher, x, tau, self.cfg.model.squash)
         return reduce(self.model(x, tau) - y, self.cfg.loss.norm)
 
     def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:

@@ -31,9 +31,8 @@ import torch
 from tqdm import tqdm
 
 from deepra.config import app_config
-from deepra.neural.loss import reduce
+from deepra.neural.loss import reduce, teacher_values
 from deepra.neural.metrics import mean_over_times, truth_and_evaluator
-from deepra.neural.model import squash
 from deepra.neural.sampling import Sampler
 from deepra.neural.settings import NeuralConfig, learning_rate
 from deepra.neural.value import NeuralValue, build_network, normalisation_bounds, save_network
@@ -117,8 +116,7 @@ def fit(
             group["lr"] = learning_rate(neural, it)
         done += 1
         x, tau = sampler.sample(horizon)
-        with torch.no_grad():
-            y = squash(truth.value(x.double(), -tau.double()), neural.model.squash).float()
+        y = teacher_values(truth, x, tau, neural.model.squash)
         loss = reduce(model(x, tau) - y, neural.loss.norm)
         opt.zero_grad(set_to_none=True)
         loss.backward()
