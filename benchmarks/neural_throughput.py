@@ -40,7 +40,7 @@ from deepra.neural.trainer import Trainer  # noqa: E402
 # recipe -> (problem, preset, iteration to time from (past the boundary-only pretraining),
 # label); the step's cost does not depend on the iteration after that
 RECIPES = {
-    "backup": ("cartpole", "backup", 20000, "backup, cartpole, 3 x 128, 4,000 points"),
+    "backup": ("cartpole", "backup", 20000, "backup, cartpole, 4 x 128, 4,000 points"),
     "small": ("double_integrator", "small", 3000, "small, double integrator, 3 x 64, 1,000 points"),
     "deepreach": ("cartpole", "deepreach", 5000, "DeepReach published, cartpole, 3 x 512"),
 }

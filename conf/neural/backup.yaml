@@ -1,6 +1,7 @@
 # The CPU recipe for the paper's cartpole (problem=cartpole, 10 s): the one-step backup loss on a
-# 3 x 128 SIREN, 30 minutes of training on one core of this machine (40,000 iterations of
-# 4,000 points). Measured against the authors' 51^4 grid (experiments/results/neural_cartpole/
+# 4 x 128 SIREN (since the representation study, experiments/results/neural/representation/;
+# every figure below was measured with 3 x 128, neural.model.depth=3), 40,000 iterations of
+# 4,000 points (30 minutes on one core at 3 x 128). Measured against the authors' 51^4 grid (experiments/results/neural_cartpole/
 # backup_construction): IoU 0.36, false-safe 1.8 %, far from the issue's IoU 0.90 (README).
 # Seed 1: IoU 0.37, false-safe 3.8 %. With model.input_stretch=[0,0,8,8] and
 # sampling.time_power=2, seeds 0 / 1: IoU 0.42 / 0.22, false-safe 2.1 / 10.7 % (not adopted).

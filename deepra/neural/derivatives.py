@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from deepra.neural.model import Siren, ValueNetwork
+from deepra.neural.model import Siren, ValueNetwork, time_feature, time_feature_slope
 
 ROUTES = ("autograd", "reverse", "tangent", "jvp")
 
@@ -195,11 +195,13 @@ def encode_jacobian(model: ValueNetwork, x: Tensor, tau: Tensor) -> tuple[Tensor
                 column(w / scale, i, 1 / scale)
             else:
                 column((x[..., i] - centre[i]) / half[i], i, 1 / half[i])
-    column(2 * tau.to(dt) / model.horizon - 1, n, 2 / model.horizon)
+    u = tau.to(dt) / model.horizon
+    stretch = model.config.time_stretch
+    column(time_feature(u, stretch), n, time_feature_slope(u, stretch) / model.horizon)
     z = torch.stack(cols, dim=-1)
     shape = (*z.shape[:-1], n + 1)
     jac = torch.stack([r.expand(shape) for r in rows], dim=-1)
-    return z, jac
+    return model.fourier(z, jac)
 
 
 def terminal_and_gradient(model: ValueNetwork, x: Tensor) -> tuple[Tensor, Tensor]:

@@ -66,8 +66,14 @@ class LossConfig:
     # converge before the later ones are learned on. 0: off (the plain mean)
     causal_eps: float = 0.0
     causal_bins: int = 16
+    # a regression on labels y (the distillation phase, the backup loss): each error scaled
+    # by eps / (|y| + eps), normalised to mean 1 over the batch, so the loss counts where the
+    # sign of V, all the set metrics and the filter use, is decided. 0: off (equal weights)
+    level_eps: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.level_eps) and self.level_eps >= 0):
+            raise ValueError(f"loss level_eps must be finite and >= 0, got {self.level_eps}")
         if not (math.isfinite(self.causal_eps) and self.causal_eps >= 0) or self.causal_bins < 1:
             raise ValueError(
                 f"loss causal_eps must be finite and >= 0 and causal_bins >= 1, got "
@@ -206,6 +212,16 @@ def reduce(r: Tensor, norm: str) -> Tensor:
     if norm == "l2":
         return r.square().mean()
     raise ValueError(f"unknown loss norm {norm!r}; expected one of {NORMS}")
+
+
+def level_weighted(r: Tensor, y: Tensor, eps: float) -> Tensor:
+    """The errors ``r`` of a regression on labels ``y`` scaled by ``eps / (|y| + eps)``,
+    normalised to mean 1 over the batch (without gradients through the weights); ``r``
+    itself for ``eps = 0``."""
+    if eps == 0:
+        return r
+    w = eps / (y.detach().abs() + eps)
+    return r * (w / w.mean())
 
 
 def teacher_values(teacher: ValueFunction, x: Tensor, tau: Tensor, c: float | None) -> Tensor:

@@ -83,6 +83,13 @@ class ModelConfig:
     # V <- min(V, g): the obstacle bound V <= g of every reach-avoid value, exact by
     # construction (ConDR-style), so no loss term needs to teach it
     failure_bound: bool = False
+    # time-to-go enters as 2 asinh(s tau / T) / asinh(s) - 1 (null: linear in tau): more of
+    # the input range for the first seconds, where the thin sets near the deadline change fast
+    time_stretch: float | None = None
+    # m fixed random Fourier features of the encoded input z, fed as [z, sin(2 pi B z),
+    # cos(2 pi B z)] with B ~ N(0, fourier_scale^2) (Tancik et al. 2020); 0: z alone
+    fourier_features: int = 0
+    fourier_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.depth < 1:
@@ -108,6 +115,19 @@ class ModelConfig:
             raise ValueError(f"model value_cap must be positive or null, got {self.value_cap}")
         if self.squash is not None and not self.squash > 0:
             raise ValueError(f"model squash must be positive or null, got {self.squash}")
+        if self.time_stretch is not None and not self.time_stretch > 0:
+            raise ValueError(
+                f"model time_stretch must be positive or null, got {self.time_stretch}"
+            )
+        if isinstance(self.fourier_features, bool) or not isinstance(self.fourier_features, int):
+            raise ValueError(
+                f"model fourier_features must be an integer >= 0, got {self.fourier_features!r}"
+            )
+        if self.fourier_features < 0 or not self.fourier_scale > 0:
+            raise ValueError(
+                "model fourier_features must be >= 0 and fourier_scale positive, got "
+                f"{self.fourier_features} and {self.fourier_scale}"
+            )
         if self.target_scale is not None and self.target_scale != "unit":
             scale = _numbers(
                 self.target_scale, "target_scale", "null, 'unit' or a list of positive numbers"
@@ -181,6 +201,21 @@ def rescaled_target(problem: ReachAvoidProblem, scale: str | Sequence[float]) ->
     if target.scale is not None:
         factors = [a * b for a, b in zip(factors, target.scale, strict=True)]
     return replace(problem, target=replace(target, scale=tuple(factors)))
+
+
+def time_feature(u: Tensor, stretch: float | None) -> Tensor:
+    """The time column from ``u = tau / T``: ``2 u - 1``, or with ``stretch`` s
+    ``2 asinh(s u) / asinh(s) - 1`` (slope ``2 s / asinh(s)`` at the deadline)."""
+    if stretch is None:
+        return 2 * u - 1
+    return 2 * torch.asinh(stretch * u) / math.asinh(stretch) - 1
+
+
+def time_feature_slope(u: Tensor, stretch: float | None) -> Tensor | float:
+    """d :func:`time_feature` / d u."""
+    if stretch is None:
+        return 2.0
+    return 2 * stretch / math.asinh(stretch) * torch.rsqrt((stretch * u) ** 2 + 1)
 
 
 def squash(v: Tensor, c: float | None) -> Tensor:
@@ -273,6 +308,11 @@ class ValueNetwork(nn.Module):
                 f"coordinate; periodic ones ignored), got {len(stretch)} with input {config.input!r}"
             )
         self.stretch = None if stretch is None else tuple(float(v) for v in stretch)
+        if config.fourier_features:
+            # drawn from torch's global generator (seeded by the trainer), kept in the state dict
+            b = torch.randn(config.fourier_features, n_in, dtype=torch.float64)
+            self.register_buffer("fourier_b", 2 * math.pi * config.fourier_scale * b)
+            n_in += 2 * config.fourier_features
         self.net = Siren(n_in, config.width, config.depth, config.omega_0, config.init)
 
     @property
@@ -309,8 +349,24 @@ class ValueNetwork(nn.Module):
                     cols.append(w / (self.config.angle_margin * math.pi))
                 else:
                     cols.append((x[..., i] - centre[i]) / half[i])
-        cols.append(2 * tau.to(dt) / self.horizon - 1)
-        return torch.stack(cols, dim=-1)
+        cols.append(time_feature(tau.to(dt) / self.horizon, self.config.time_stretch))
+        return self.fourier(torch.stack(cols, dim=-1))
+
+    def fourier(self, z: Tensor, jac: Tensor | None = None) -> Tensor:
+        """``[z, sin(B z), cos(B z)]`` with ``model.fourier_b`` (``z`` itself without
+        Fourier features). With ``jac`` (``(N, n + 1, n_in)``, d z / d (x, tau)) the pair
+        ``(features, their Jacobian)``."""
+        if not self.config.fourier_features:
+            return z if jac is None else (z, jac)
+        b = self.fourier_b.to(z.dtype)
+        phase = z @ b.T
+        sin, cos = torch.sin(phase), torch.cos(phase)
+        out = torch.cat([z, sin, cos], dim=-1)
+        if jac is None:
+            return out
+        dphase = jac @ b.T  # (N, n + 1, m)
+        djac = torch.cat([jac, cos.unsqueeze(-2) * dphase, -sin.unsqueeze(-2) * dphase], dim=-1)
+        return out, djac
 
     def terminal(self, x: Tensor) -> Tensor:
         """``V(x, 0)``: ``min(l, g)``, or ``g`` for avoid-only (in ``x``'s dtype), squashed."""

@@ -14,7 +14,7 @@ The presets (measurements in ``docs/neural.md``):
   adaptive boundary loss.
 * ``small``: 3 x 64 SIREN with the boundary loss, 6,000 iterations of 1,000 points (about
   half a minute on one core for a 2-D problem; IoU 0.98 on the double integrator).
-* ``backup``: the one-step dynamic-programming backup loss on a 3 x 128 SIREN with the exact
+* ``backup``: the one-step dynamic-programming backup loss on a 4 x 128 SIREN with the exact
   terminal condition, 40,000 iterations of 4,000 points (the paper's cartpole on one core).
 """
 
@@ -41,6 +41,9 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "input_stretch": None,
         "target_scale": None,
         "failure_bound": False,
+        "time_stretch": None,
+        "fourier_features": 0,
+        "fourier_scale": 1.0,
     },
     "loss": {
         "kind": "residual",
@@ -57,6 +60,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "derivatives": "autograd",
         "causal_eps": 0.0,
         "causal_bins": 16,
+        "level_eps": 0.0,
     },
     "sampling": {
         "batch_size": 65000,
@@ -131,7 +135,10 @@ _SMALL = merge(
 _BACKUP = merge(
     _SMALL,
     {
-        "model": {"width": 128, "boundary": "construction", "terminal_decay": 0.1},
+        # depth 4: the representation study's choice (experiments/results/neural/
+        # representation/: fitted to the truth at equal wall time, 4 x 128 beats 3 x 128,
+        # 3 x 256, 5 and 6 layers tie or lose)
+        "model": {"width": 128, "depth": 4, "boundary": "construction", "terminal_decay": 0.1},
         "loss": {"kind": "backup", "backup_dt": 0.1, "target_every": 360},
         "sampling": {
             "batch_size": 4000,

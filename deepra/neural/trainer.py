@@ -39,6 +39,7 @@ from deepra.neural.loss import (
     backup_target,
     causal_reduce,
     derivatives,
+    level_weighted,
     reduce,
     residual,
     teacher_values,
@@ -187,7 +188,8 @@ class Trainer:
     def _distill_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The regression on the teacher's values (squashed like the network's)."""
         y = teacher_values(self.teacher, x, tau, self.cfg.model.squash)
-        return reduce(self.model(x, tau) - y, self.cfg.loss.norm)
+        r = level_weighted(self.model(x, tau) - y, y, self.cfg.loss.level_eps)
+        return reduce(r, self.cfg.loss.norm)
 
     def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The backup loss at a batch, target included (what ``train.compile`` compiles)."""
@@ -202,7 +204,7 @@ class Trainer:
             self.older if cfg.loss.pessimistic else None,
             cfg.loss.derivatives,
         )
-        return self._reduce(self.model(x, tau) - y, tau)
+        return self._reduce(level_weighted(self.model(x, tau) - y, y, cfg.loss.level_eps), tau)
 
     def _reduce(self, r: Tensor, tau: Tensor) -> Tensor:
         """The PDE or backup loss of the errors ``r``: their mean, or causally weighted."""

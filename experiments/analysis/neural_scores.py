@@ -15,7 +15,8 @@ there every value is the exact terminal one):
 
 ``--problem`` is ``air3d`` (the default; the 101^3 grid, times -0.25 ... -1 s) or
 ``cartpole_resolved`` (the resolved 51^4 grid, times -0.8 ... -3.2 s, every
-``--slice-stride``-th stored slice in the horizon mean). A ``NAME=PATH`` may also be a grid
+``--slice-stride``-th stored slice in the horizon mean; ``--node-stride K`` scores every K-th
+node along each axis, for quick comparisons). A ``NAME=PATH`` may also be a grid
 artifact (a coarser solve, say): it is scored the same way, interpolated onto the nodes. With
 ``--plot`` the headline IoU per time and row goes to ``<out>/scores.png``. Each network's
 rows are kept in ``<out>/scored/``: rerun with one more network, the others are read back
@@ -117,7 +118,7 @@ def _record(scored: dict, path: Path, headline: str) -> dict:
         if candidate.is_file():
             trained = json.loads(candidate.read_text())
             break
-    seed, warm = None, None
+    seed, warm = trained.get("seed"), None  # neural_fit_truth's summary has its seed
     for hydra_cfg in (path.parent / ".hydra" / "config.yaml", path.parent / "config.yaml"):
         if hydra_cfg.is_file():
             from omegaconf import OmegaConf
@@ -218,12 +219,19 @@ def main(argv: list[str] | None = None) -> None:
         "--slice-stride", type=int, default=1, metavar="K",
         help="the horizon mean over every K-th stored slice (default: all)",
     )  # fmt: skip
+    p.add_argument(
+        "--node-stride", type=int, default=1, metavar="K",
+        help="score on every K-th node along each axis (default: all; 2 is 1/16 of a 4-D grid)",
+    )  # fmt: skip
     add_base_dir(p)
     args = p.parse_args(argv)
+    if args.slice_stride < 1 or args.node_stride < 1:
+        raise SystemExit("--slice-stride and --node-stride must be >= 1")
     sc = SCORINGS[args.problem]
     sys.path.insert(0, str(REPO_ROOT / "experiments"))  # the user's module with Air3D
     truth = load_cached_grid(args.problem, args.base_dir)
-    nodes = truth.grid.states(torch.float64).reshape(-1, truth.grid.ndim)
+    sub = (slice(None, None, args.node_stride),) * truth.grid.ndim
+    nodes = truth.grid.states(torch.float64)[sub].reshape(-1, truth.grid.ndim)
     stored = [float(t) for t in truth.times.tolist() if t < 0]
     slices = stored[:: -args.slice_stride][::-1]  # every K-th, counted from the deadline
     rows = []
@@ -232,13 +240,15 @@ def main(argv: list[str] | None = None) -> None:
     for name, path in named_paths(args.networks):
         # a row already scored (same file, same times, same truth) is read back, not redone
         key = {"sha256": _sha256(path), "times": times, "problem": args.problem}
+        if args.node_stride > 1:  # rows scored on all nodes keep their old key
+            key["node_stride"] = args.node_stride
         cached = args.out / "scored" / f"{name.replace('/', '__')}.json"
         if cached.is_file() and json.loads(cached.read_text())["key"] == key:
             rows += json.loads(cached.read_text())["rows"]
             continue
         net, mine = _load(path), []
         for t in times:
-            v_true = truth.at_time(t).reshape(-1).to(torch.float64)  # the truth's own nodes
+            v_true = truth.at_time(t)[sub].reshape(-1).to(torch.float64)  # the truth's nodes
             v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)
             mine.append({"network": name, "t": t, **scores(v_net, v_true)})
         cached.parent.mkdir(exist_ok=True)

@@ -67,6 +67,16 @@ CONFIGS = {
             "neural.model.value_cap=0.05",
         ],
     ),
+    "cartpole_time_stretch_fourier": (
+        "cartpole",
+        [
+            "neural.model.boundary=construction",
+            "neural.model.input_stretch=[0,0,4,4]",
+            "neural.model.time_stretch=10",
+            "neural.model.fourier_features=6",
+            "neural.model.fourier_scale=1.5",
+        ],
+    ),
     "cartpole_raw_loss": ("cartpole", ["neural.model.input=raw", "neural.model.depth=1"]),
     "cartpole_raw_construction_squash": (
         "cartpole",

@@ -16,6 +16,7 @@ from deepra.neural.loss import (
     causal_reduce,
     derivatives,
     grad_norm,
+    level_weighted,
     reduce,
     residual,
     vi_residual,
@@ -164,6 +165,20 @@ def test_causal_weights_by_hand():
     cfg = neural_config(overrides=["neural.loss.causal_eps=0.5", "neural.loss.causal_bins=2"])
     trainer = Trainer(train_config()["problem"], cfg, "unused")
     assert float(trainer._reduce(r.detach(), tau)) == pytest.approx(float(loss.detach()))
+
+
+def test_level_weights_by_hand():
+    # labels 0, 1 and 3 with eps 1: raw weights 1, 1/2, 1/4, mean 7/12
+    r = torch.tensor([2.0, -2.0, 4.0], requires_grad=True)
+    y = torch.tensor([0.0, -1.0, 3.0], requires_grad=True)
+    out = level_weighted(r, y, 1.0)
+    scale = 12 / 7
+    assert out.tolist() == pytest.approx([2.0 * scale, -1.0 * scale, 1.0 * scale])
+    out.sum().backward()  # the weights carry no gradient, to r or to the labels
+    assert r.grad.tolist() == pytest.approx([scale, scale / 2, scale / 4]) and y.grad is None
+    assert level_weighted(r, y, 0.0) is r
+    with pytest.raises(ValueError, match="level_eps"):
+        neural_config(overrides=["neural.loss.level_eps=-1"])
 
 
 def test_adaptive_weight_is_the_gradient_norm_ratio():

@@ -12,7 +12,7 @@ from neural_helpers import network
 from deepra.grid import Grid, SolverSettings, solve
 from deepra.neural.metrics import set_metrics, value_map
 from deepra.neural.model import ModelConfig, Siren, rescaled_target
-from deepra.neural.value import NeuralValue
+from deepra.neural.value import NeuralValue, save_network
 from deepra.problem import Mode, problem_from_config
 
 PI = math.pi
@@ -106,6 +106,35 @@ def test_input_stretch_is_the_inverse_of_the_grid_stretch():
         network("cartpole", ["neural.model.input_stretch=[0,0,4,4]", "neural.model.input=raw"])
     with pytest.raises(ValueError, match="input_stretch entries must be >= 0"):
         network("cartpole", ["neural.model.input_stretch=[0,0,-1,4]"])
+
+
+def test_time_stretch_and_fourier_features_by_hand(tmp_path):
+    """The time column is 2 asinh(s tau/T) / asinh(s) - 1; Fourier features append
+    sin(B z), cos(B z) of the plain encoding z, with B = 2 pi sigma N(0, 1) kept with the
+    network (a saved and reloaded one gives the same values)."""
+    _, plain = network("cartpole", [], torch.float64)
+    overrides = ["neural.model.time_stretch=10", "neural.model.fourier_features=5",
+                 "neural.model.fourier_scale=2.0"]  # fmt: skip
+    cfg, model = network("cartpole", overrides, torch.float64)
+    x = cartpole_states(7)
+    tau = torch.tensor([0.0, 0.5, 1.0, 2.5, 5.0, 8.0, 10.0], dtype=torch.float64)
+    z = plain.encode(x, tau)
+    z[:, -1] = 2 * torch.asinh(10 * tau / 10.0) / math.asinh(10.0) - 1
+    assert z[0, -1] == -1.0 and z[-1, -1] == pytest.approx(1.0)
+    b = model.fourier_b
+    assert b.shape == (5, 6)
+    # a N(0, 1) draw times 2 pi sigma: its spread is of that size, not 1 or 2 pi
+    assert 0.5 * 4 * PI < float(b.std()) < 1.5 * 4 * PI
+    expected = torch.cat([z, torch.sin(z @ b.T), torch.cos(z @ b.T)], dim=-1)
+    torch.testing.assert_close(model.encode(x, tau), expected, atol=1e-12, rtol=0)
+    save_network(model, cfg, tmp_path / "v.pt")
+    back = NeuralValue.load(tmp_path / "v.pt", cfg)
+    torch.testing.assert_close(back.value(x, -tau), NeuralValue(model).value(x, -tau))
+    for bad, match in (("neural.model.time_stretch=0", "time_stretch must be positive"),
+                       ("neural.model.fourier_features=-1", "fourier_features must be >= 0"),
+                       ("neural.model.fourier_scale=0", "fourier_scale positive")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            network("cartpole", [bad])
 
 
 @pytest.mark.parametrize(
