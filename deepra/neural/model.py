@@ -352,7 +352,7 @@ class ValueNetwork(nn.Module):
         cols.append(time_feature(tau.to(dt) / self.horizon, self.config.time_stretch))
         return self.fourier(torch.stack(cols, dim=-1))
 
-    def fourier(self, z: Tensor, jac: Tensor | None = None) -> Tensor:
+    def fourier(self, z: Tensor, jac: Tensor | None = None) -> Tensor | tuple[Tensor, Tensor]:
         """``[z, sin(B z), cos(B z)]`` with ``model.fourier_b`` (``z`` itself without
         Fourier features). With ``jac`` (``(N, n + 1, n_in)``, d z / d (x, tau)) the pair
         ``(features, their Jacobian)``."""
