@@ -224,6 +224,12 @@ def level_weighted(r: Tensor, y: Tensor, eps: float) -> Tensor:
     return r * (w / w.mean())
 
 
+def label_loss(pred: Tensor, y: Tensor, cfg: LossConfig) -> Tensor:
+    """The regression loss of predictions on labels: ``cfg.norm`` of the errors, weighted
+    by :func:`level_weighted` with ``cfg.level_eps``."""
+    return reduce(level_weighted(pred - y, y, cfg.level_eps), cfg.norm)
+
+
 def teacher_values(teacher: ValueFunction, x: Tensor, tau: Tensor, c: float | None) -> Tensor:
     """A teacher's values at ``(x, tau)`` as labels: without gradients, squashed like the
     network's (``model.squash``), in ``x``'s dtype (the distillation phase's regression)."""

@@ -39,6 +39,7 @@ from deepra.neural.loss import (
     backup_target,
     causal_reduce,
     derivatives,
+    label_loss,
     level_weighted,
     reduce,
     residual,
@@ -188,8 +189,7 @@ class Trainer:
     def _distill_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The regression on the teacher's values (squashed like the network's)."""
         y = teacher_values(self.teacher, x, tau, self.cfg.model.squash)
-        r = level_weighted(self.model(x, tau) - y, y, self.cfg.loss.level_eps)
-        return reduce(r, self.cfg.loss.norm)
+        return label_loss(self.model(x, tau), y, self.cfg.loss)
 
     def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The backup loss at a batch, target included (what ``train.compile`` compiles)."""

@@ -34,7 +34,7 @@ import torch
 from tqdm import tqdm
 
 from deepra.config import app_config
-from deepra.neural.loss import level_weighted, reduce, teacher_values
+from deepra.neural.loss import label_loss, teacher_values
 from deepra.neural.metrics import mean_over_times, truth_and_evaluator
 from deepra.neural.sampling import Sampler
 from deepra.neural.settings import NeuralConfig, learning_rate
@@ -139,23 +139,17 @@ def fit(
         done += 1
         x, tau = sampler.sample(horizon)
         y = teacher_values(truth, x, tau, neural.model.squash)
-        if lbfgs:
 
-            def closure() -> torch.Tensor:
-                opt.zero_grad(set_to_none=True)
-                r = level_weighted(model(x, tau) - y, y, neural.loss.level_eps)  # noqa: B023
-                batch_loss = reduce(r, neural.loss.norm)
-                batch_loss.backward()
-                return batch_loss
+        def closure() -> torch.Tensor:
+            opt.zero_grad(set_to_none=True)
+            batch_loss = label_loss(model(x, tau), y, neural.loss)  # noqa: B023
+            batch_loss.backward()
+            return batch_loss
 
-            loss = opt.step(closure)
-            continue
-        for group in opt.param_groups:
-            group["lr"] = learning_rate(neural, it)
-        loss = reduce(level_weighted(model(x, tau) - y, y, neural.loss.level_eps), neural.loss.norm)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        if not lbfgs:  # L-BFGS keeps its own step size (line search)
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(neural, it)
+        loss = opt.step(closure)
     seconds = time.perf_counter() - start
     out.mkdir(parents=True, exist_ok=True)
     save_network(model, problem_cfg, out / "value.pt", metadata=meta)
