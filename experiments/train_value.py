@@ -110,10 +110,11 @@ def run(
 def distill_teacher(
     plain: Mapping[str, Any], problem: Any, neural: NeuralConfig, base_dir: Path
 ) -> Any:
-    """The grid solve of ``curriculum.distill_grid`` (cached; None without distillation):
-    the problem's grid box with that many nodes per axis, its solver and output times."""
+    """The grid solve of ``curriculum.distill_grid`` (cached; None without a teacher, see
+    ``NeuralConfig.uses_teacher``): the problem's grid box with that many nodes per axis, its
+    solver and output times."""
     shape = neural.curriculum.distill_grid
-    if not neural.curriculum.distill_iterations:
+    if not neural.uses_teacher:
         return None
     grid = dict(plain["problem"]["grid"])
     if len(shape) != len(grid["shape"]):

@@ -70,8 +70,17 @@ class LossConfig:
     # by eps / (|y| + eps), normalised to mean 1 over the batch, so the loss counts where the
     # sign of V, all the set metrics and the filter use, is decided. 0: off (equal weights)
     level_eps: float = 0.0
+    # backup: below this time-to-go (seconds) the labels are the teacher's (the grid solve
+    # of curriculum.distill_grid) instead of the one-step target, so the refinement only
+    # works where the sets are wide and the teacher's slice at teacher_tau is its terminal
+    # condition. 0: the backup target everywhere
+    teacher_tau: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.teacher_tau) and self.teacher_tau >= 0):
+            raise ValueError(f"loss teacher_tau must be finite and >= 0, got {self.teacher_tau}")
+        if self.teacher_tau > 0 and self.kind != "backup":
+            raise ValueError("loss teacher_tau > 0 needs loss.kind backup")
         if not (math.isfinite(self.level_eps) and self.level_eps >= 0):
             raise ValueError(f"loss level_eps must be finite and >= 0, got {self.level_eps}")
         if not (math.isfinite(self.causal_eps) and self.causal_eps >= 0) or self.causal_bins < 1:

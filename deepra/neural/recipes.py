@@ -61,6 +61,7 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "causal_eps": 0.0,
         "causal_bins": 16,
         "level_eps": 0.0,
+        "teacher_tau": 0.0,
     },
     "sampling": {
         "batch_size": 65000,
@@ -73,6 +74,10 @@ _DEEPREACH_EXACT: dict[str, Any] = {
         "time_power": 1.0,
         "near_level_share": 0.0,
         "near_level_pool": 4,
+        "error_share": 0.0,
+        "error_pool": 8,
+        "error_every": 100,
+        "error_power": 2.0,
     },
     "curriculum": {
         "pretrain_iterations": 2000,
@@ -152,10 +157,12 @@ _BACKUP = merge(
 
 # the multi-fidelity warm start on the paper's cartpole: distil a 31^4 grid solve of the same
 # problem (its axes as the problem's grid: stretched velocities on cartpole_resolved), then
-# refine with the backup loss over the full horizon from a tenth of the learning rate
+# refine with the backup loss from a tenth of the learning rate, the teacher's labels kept
+# for the last 2 s before the deadline, where the backup loses the thin sets
 _MULTIFIDELITY = merge(
     _BACKUP,
     {
+        "loss": {"teacher_tau": 2.0},
         "curriculum": {
             "distill_iterations": 9000,
             "distill_grid": [31, 31, 31, 31],
@@ -163,7 +170,7 @@ _MULTIFIDELITY = merge(
             "widen_iterations": 1,
         },
         "optim": {"refine_lr": 1.0e-4},
-        "train": {"iterations": 24000},
+        "train": {"iterations": 18000},
     },
 )
 

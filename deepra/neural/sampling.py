@@ -21,7 +21,9 @@ class Sampler:
     a free network then never sees ``V >= 0``); ``near_failure_share`` from a uniform pool,
     those with ``|g| < near_failure_band`` first; ``near_level_share`` from a uniform pool of
     ``(x, tau)``, those where the current network's ``|V|`` is smallest (its zero level set
-    moves as it learns, so the pool is scored afresh each iteration, without gradients).
+    moves as it learns, so the pool is scored afresh each iteration, without gradients);
+    ``error_share`` from the trainer's error pool (:meth:`set_error_pool`, RAR-D), with
+    probability proportional to a power of the loss's error there.
     """
 
     def __init__(
@@ -39,6 +41,7 @@ class Sampler:
         self.problem = model.problem
         if cfg.near_target_share > 0:
             self.target_lo, self.target_span = self._target_box(lo, hi)
+        self.error_pool: tuple[Tensor, Tensor, Tensor] | None = None  # x, tau, probabilities
 
     def _target_box(self, lo: list[float], hi: list[float]) -> tuple[Tensor, Tensor]:
         target = self.problem.target
@@ -91,23 +94,59 @@ class Sampler:
         keep = torch.topk(score, n, largest=False).indices
         return pool_x[keep], pool_tau[keep]
 
+    @property
+    def n_error(self) -> int:
+        """Samples per batch from the error pool."""
+        return int(round(self.cfg.error_share * self.cfg.batch_size))
+
+    def error_candidates(self, tau_max: float) -> tuple[Tensor, Tensor]:
+        """The uniform ``(x, tau)`` the trainer scores for the next error pool."""
+        x = self.uniform(self.n_error * self.cfg.error_pool)
+        return x, self.times(x.shape[0], tau_max)
+
+    def set_error_pool(self, x: Tensor, tau: Tensor, error: Tensor) -> None:
+        """The candidates and their loss errors: later batches draw from them with
+        probability ``error^error_power`` (uniformly where every error is 0)."""
+        if not (x.shape[0] == tau.shape[0] == error.shape[0] > 0):
+            raise ValueError(
+                f"an error pool needs as many states, times and errors (> 0), got "
+                f"{x.shape[0]}, {tau.shape[0]}, {error.shape[0]}"
+            )
+        w = error.detach().abs().to(self.lo.dtype).pow(self.cfg.error_power)
+        w = torch.nan_to_num(w, nan=0.0, posinf=0.0)
+        if not bool(w.sum() > 0):
+            w = torch.ones_like(w)
+        self.error_pool = (x.detach(), tau.detach(), w / w.sum())
+
+    def from_error_pool(self, n: int) -> tuple[Tensor, Tensor]:
+        if self.error_pool is None:
+            raise RuntimeError("sampling error_share > 0: set_error_pool first (the trainer does)")
+        x, tau, p = self.error_pool
+        pick = torch.multinomial(p, n, replacement=True, generator=self.gen)
+        return x[pick], tau[pick]
+
     def sample(self, tau_max: float) -> tuple[Tensor, Tensor]:
         """States ``(N, n)`` and time-to-go ``(N,)``."""
         c = self.cfg
         n_target = int(round(c.near_target_share * c.batch_size))
         n_fail = int(round(c.near_failure_share * c.batch_size))
         n_level = int(round(c.near_level_share * c.batch_size))
-        n_rest = c.batch_size - n_target - n_fail - n_level
+        n_error = self.n_error
+        n_rest = c.batch_size - n_target - n_fail - n_level - n_error
         parts = [self.uniform(n_rest)]
         if n_target:
             parts.append(self.near_target(n_target))
         if n_fail:
             parts.append(self.near_failure(n_fail))
-        tau = self.times(c.batch_size - n_level, tau_max)
+        tau = self.times(c.batch_size - n_level - n_error, tau_max)
         if n_level:
             x_level, tau_level = self.near_level(n_level, tau_max)
             parts.append(x_level)
             tau = torch.cat([tau, tau_level])
+        if n_error:
+            x_error, tau_error = self.from_error_pool(n_error)
+            parts.append(x_error)
+            tau = torch.cat([tau, tau_error])
         x = torch.cat(parts)
         # the terminal share is spread over all parts: every k-th sample sits at tau = 0
         n_term = int(round(c.terminal_share * c.batch_size))

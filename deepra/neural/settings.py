@@ -44,8 +44,25 @@ class SamplingConfig:
     # near the learned zero level set, where the filter's answer is decided
     near_level_share: float = 0.0
     near_level_pool: int = 4
+    # residual-based adaptive sampling (RAR-D, Wu et al. 2023): every error_every iterations
+    # error_pool times this share's count of uniform (x, tau) are scored by the loss's own
+    # per-sample error e (the residual, or the distance to the backup or teacher label), and
+    # this share of each batch is drawn from them with probability e^error_power / sum
+    error_share: float = 0.0
+    error_pool: int = 8
+    error_every: int = 100
+    error_power: float = 2.0
 
     def __post_init__(self) -> None:
+        if self.error_pool < 1 or self.error_every < 1:
+            raise ValueError(
+                f"sampling error_pool and error_every must be >= 1, got {self.error_pool}, "
+                f"{self.error_every}"
+            )
+        if not (math.isfinite(self.error_power) and self.error_power >= 0):
+            raise ValueError(
+                f"sampling error_power must be finite and >= 0, got {self.error_power}"
+            )
         if not (math.isfinite(self.time_power) and self.time_power > 0):
             raise ValueError(f"sampling time_power must be finite and > 0, got {self.time_power}")
         if self.batch_size < 1:
@@ -55,13 +72,19 @@ class SamplingConfig:
             "near_target_share",
             "near_failure_share",
             "near_level_share",
+            "error_share",
         ):
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise ValueError(f"sampling {name} must be in [0, 1], got {v}")
-        if self.near_target_share + self.near_failure_share + self.near_level_share > 1:
+        shares = (
+            self.near_target_share + self.near_failure_share + self.near_level_share
+            + self.error_share
+        )  # fmt: skip
+        if shares > 1:
             raise ValueError(
-                "sampling near_target_share + near_failure_share + near_level_share must be <= 1"
+                "sampling near_target_share + near_failure_share + near_level_share + "
+                f"error_share must be <= 1, got {shares:g}"
             )
         if self.near_level_pool < 1:
             raise ValueError(f"sampling near_level_pool must be >= 1, got {self.near_level_pool}")
@@ -234,9 +257,15 @@ class NeuralConfig:
                 f"curriculum distill_iterations ({self.curriculum.distill_iterations}) must be "
                 f"below train.iterations ({self.train.iterations})"
             )
-        if self.curriculum.distill_iterations and self.model.target_scale is not None:
+        if self.loss.teacher_tau > 0 and self.curriculum.distill_grid is None:
             raise ValueError(
-                "curriculum distill_iterations needs model.target_scale null: the teacher's "
+                "loss teacher_tau > 0 needs curriculum.distill_grid (the teacher grid's nodes "
+                "per axis, e.g. [31, 31, 31, 31])"
+            )
+        if self.uses_teacher and self.model.target_scale is not None:
+            raise ValueError(
+                "a teacher (curriculum distill_iterations, loss teacher_tau) needs "
+                "model.target_scale null: the teacher's "
                 "values are the problem's, not the rescaled target's"
             )
         if self.model.boundary == "loss" and self.sampling.terminal_share <= 0:
@@ -244,6 +273,11 @@ class NeuralConfig:
                 "model boundary 'loss' needs sampling.terminal_share > 0 (the boundary loss "
                 "is evaluated on the samples at tau = 0)"
             )
+
+    @property
+    def uses_teacher(self) -> bool:
+        """Whether the run needs the grid solve of ``curriculum.distill_grid``."""
+        return bool(self.curriculum.distill_iterations) or self.loss.teacher_tau > 0
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> NeuralConfig:

@@ -77,7 +77,8 @@ class Trainer:
     ``evaluator`` (e.g. :class:`deepra.neural.metrics.Evaluator`) is called with the current
     :class:`NeuralValue` for metrics (``.metrics``) and images (``.figure``). ``teacher``
     (any :class:`~deepra.value.ValueFunction`, a coarse grid solve of the same problem)
-    gives the labels of the ``curriculum.distill_iterations`` first iterations.
+    gives the labels of the ``curriculum.distill_iterations`` first iterations, and with
+    ``loss.teacher_tau`` those of the backup loss's samples closer to the deadline.
     """
 
     def __init__(
@@ -92,10 +93,11 @@ class Trainer:
         self.cfg = cfg
         self.output_dir = Path(output_dir)
         self.evaluator = evaluator
-        if cfg.curriculum.distill_iterations and teacher is None:
+        if cfg.uses_teacher and teacher is None:
             raise ValueError(
-                "curriculum distill_iterations > 0 needs a teacher: a value function of the "
-                "same problem (train_value solves it on curriculum.distill_grid)"
+                "curriculum distill_iterations > 0 or loss teacher_tau > 0 needs a teacher: a "
+                "value function of the same problem (train_value solves it on "
+                "curriculum.distill_grid)"
             )
         self.teacher = teacher
         run = cfg.train
@@ -144,15 +146,21 @@ class Trainer:
         lr = learning_rate(cfg, it)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        x, tau = self.sampler.sample(tau_max)
         pretraining = it < cfg.curriculum.pretrain_iterations
+        distilling = it < cfg.curriculum.distill_iterations
+        backup = not distilling and cfg.loss.kind == "backup"
+        if backup and (self.target is None or it % cfg.loss.target_every == 0):
+            self._refresh_target()
+        s = self.sampler
+        if s.n_error and (s.error_pool is None or it % cfg.sampling.error_every == 0):
+            xc, tc = s.error_candidates(tau_max)
+            s.set_error_pool(xc, tc, self._point_errors(xc, tc, distilling, pretraining))
+        x, tau = s.sample(tau_max)
         out: dict[str, Tensor | float] = {"curriculum/tau_max": tau_max, "lr": lr}
-        if it < cfg.curriculum.distill_iterations:
+        if distilling:
             loss = self._distill_loss(x, tau)
             out["loss/distill"] = loss
-        elif cfg.loss.kind == "backup":
-            if self.target is None or it % cfg.loss.target_every == 0:
-                self._refresh_target()
+        elif backup:
             loss = self._backup(x, tau)
             out["loss/backup"] = loss
         elif cfg.model.boundary == "loss":
@@ -180,6 +188,23 @@ class Trainer:
         self.iteration += 1
         return out
 
+    def _point_errors(self, x: Tensor, tau: Tensor, distilling: bool, pretraining: bool) -> Tensor:
+        """Each sample's error under this iteration's loss, without gradients (the error
+        pool's scores, ``sampling.error_share``)."""
+        cfg = self.cfg
+        if not distilling and cfg.loss.kind == "residual":
+            if pretraining and cfg.model.boundary == "loss":
+                with torch.no_grad():
+                    return self.model(x, tau) - self.model.terminal(x)
+            d = derivatives(self.model, x, -tau, False, cfg.loss.derivatives)
+            return residual(self.problem, x, d, cfg.model.squash).detach()
+        with torch.no_grad():
+            if distilling:
+                y = teacher_values(self.teacher, x, tau, cfg.model.squash)
+            else:
+                y = self._backup_labels(x, tau)
+            return self.model(x, tau) - y
+
     def _pde_terms(self, x: Tensor, tau: Tensor) -> tuple[Tensor, Tensor]:
         """``V`` and the PDE loss at a batch (what ``train.compile`` compiles)."""
         cfg = self.cfg
@@ -193,6 +218,11 @@ class Trainer:
 
     def _backup_loss(self, x: Tensor, tau: Tensor) -> Tensor:
         """The backup loss at a batch, target included (what ``train.compile`` compiles)."""
+        y = self._backup_labels(x, tau)
+        return self._reduce(level_weighted(self.model(x, tau) - y, y, self.cfg.loss.level_eps), tau)
+
+    def _backup_labels(self, x: Tensor, tau: Tensor) -> Tensor:
+        """The one-step targets, and the teacher's values below ``loss.teacher_tau``."""
         cfg = self.cfg
         y = backup_target(
             self.problem,
@@ -204,7 +234,11 @@ class Trainer:
             self.older if cfg.loss.pessimistic else None,
             cfg.loss.derivatives,
         )
-        return self._reduce(level_weighted(self.model(x, tau) - y, y, cfg.loss.level_eps), tau)
+        if cfg.loss.teacher_tau > 0:
+            near = tau < cfg.loss.teacher_tau
+            y = y.clone()
+            y[near] = teacher_values(self.teacher, x[near], tau[near], cfg.model.squash)
+        return y
 
     def _reduce(self, r: Tensor, tau: Tensor) -> Tensor:
         """The PDE or backup loss of the errors ``r``: their mean, or causally weighted."""
@@ -240,6 +274,8 @@ class Trainer:
         }
         if self.device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        if self.sampler.error_pool is not None:
+            state["error_pool"] = list(self.sampler.error_pool)
         if self.target is not None:
             state["target"] = self.target.state_dict()
             state["older_target"] = self.older.state_dict()
@@ -287,6 +323,8 @@ class Trainer:
             if self.device.type == "cuda" and "cuda_rng" in training:
                 torch.cuda.set_rng_state_all(training["cuda_rng"])
             self.iteration = int(training["iteration"])
+            if "error_pool" in training:
+                self.sampler.error_pool = tuple(t.to(self.device) for t in training["error_pool"])
             self.elapsed = float(training["elapsed"])
             if "target" in training:
                 self._refresh_target()

@@ -76,6 +76,20 @@ def load_cached_grid(problem: str, base_dir: Path = REPO_ROOT) -> Any:
     return load(path)
 
 
+def load_value_file(path: Path, raw: bool = False) -> Any:
+    """A network file or a grid artifact, by its format tag; ``raw``: a network's ``V``
+    itself, not ``V - delta`` at the level its file stores."""
+    from deepra.grid.io import FORMAT, load
+    from deepra.neural.value import NeuralValue
+
+    if not Path(path).is_file():
+        raise SystemExit(f"{path}: no such file")
+    tag = torch.load(path, mmap=True, weights_only=True).get("format")
+    if tag == FORMAT:
+        return load(path)
+    return NeuralValue.load(path, delta=0.0 if raw else None)
+
+
 def chunked_values(value: Any, points: torch.Tensor, t: float, chunk: int = CHUNK) -> torch.Tensor:
     """``value.value(points, t)`` on the CPU, ``chunk`` points at a time, without gradients."""
     with torch.no_grad():

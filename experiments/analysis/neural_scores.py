@@ -47,6 +47,7 @@ from experiments.analysis.common import (
     add_base_dir,
     chunked_values,
     load_cached_grid,
+    load_value_file,
     named_paths,
     parser,
 )
@@ -95,15 +96,6 @@ def _sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def _load(path: Path):
-    """A network file or a grid artifact, by its format tag."""
-    from deepra.grid.io import load
-    from deepra.neural.value import NeuralValue
-
-    tag = torch.load(path, mmap=True, weights_only=True).get("format")
-    return load(path) if tag == "deepra.grid_value" else NeuralValue.load(path)
 
 
 def _mean_and_spread(values: list[float]) -> dict[str, float]:
@@ -246,7 +238,7 @@ def main(argv: list[str] | None = None) -> None:
         if cached.is_file() and json.loads(cached.read_text())["key"] == key:
             rows += json.loads(cached.read_text())["rows"]
             continue
-        net, mine = _load(path), []
+        net, mine = load_value_file(path), []
         for t in times:
             v_true = truth.at_time(t)[sub].reshape(-1).to(torch.float64)  # the truth's nodes
             v_net = chunked_values(net, nodes.to(torch.float32), t).to(torch.float64)

@@ -79,6 +79,42 @@ def test_distillation_phase_has_its_own_time_range_and_schedule():
         neural_config(overrides=["neural.curriculum.distill_grid=[11,1]"])
 
 
+class _Plane:
+    """A teacher with known values: ``V(x, t) = 0.3 + x_0 + t``."""
+
+    def value(self, x, t):
+        return 0.3 + x[..., 0] + t
+
+
+def test_teacher_tau_keeps_the_teacher_labels_near_the_deadline():
+    from deepra.neural.loss import backup_target
+
+    over = ["neural.loss.kind=backup", "neural.model.boundary=construction",
+            "neural.curriculum.distill_grid=[11,11]", "neural.sampling.batch_size=512"]  # fmt: skip
+    cfg = neural_config(overrides=[*over, "neural.loss.teacher_tau=0.5"])
+    assert cfg.uses_teacher and not neural_config(overrides=over).uses_teacher
+    tr = Trainer(train_config()["problem"], cfg, "unused", teacher=_Plane())
+    tr._refresh_target()
+    x, tau = tr.sampler.sample(tr.problem.horizon)
+    y = tr._backup_labels(x, tau)
+    near = tau < 0.5
+    assert 0 < int(near.sum()) < len(tau)
+    # below teacher_tau the teacher's values; above it the one-step target, untouched
+    torch.testing.assert_close(y[near], (0.3 + x[near, 0] - tau[near]).to(y.dtype))
+    c = cfg.loss
+    step = backup_target(tr.problem, tr.target, x, tau, c.backup_dt, c.backup_control)
+    torch.testing.assert_close(y[~near], step[~near])
+    assert not torch.allclose(y[near], step[near])
+    with pytest.raises(ValueError, match="needs a teacher"):
+        Trainer(train_config()["problem"], cfg, "unused")
+    with pytest.raises(ValueError, match="teacher_tau > 0 needs curriculum.distill_grid"):
+        neural_config(overrides=[*over[:2], "neural.loss.teacher_tau=0.5"])
+    with pytest.raises(ValueError, match="needs loss.kind backup"):
+        neural_config(overrides=["neural.loss.teacher_tau=0.5"])
+    with pytest.raises(ValueError, match="teacher_tau must be finite"):
+        neural_config(overrides=[*over, "neural.loss.teacher_tau=-1"])
+
+
 def test_sampler_bounds_terminal_share_and_near_sets():
     cfg = neural_config(
         "cartpole",
@@ -149,6 +185,51 @@ def test_near_level_share_takes_the_pools_smallest_values():
                                    "neural.sampling.near_level_share=0.6"])  # fmt: skip
 
 
+def test_error_share_draws_from_the_pool_by_the_loss_error():
+    share = [
+        "neural.sampling.batch_size=1000",
+        "neural.sampling.terminal_share=0",
+        "neural.sampling.error_share=0.4",
+        "neural.sampling.error_pool=5",
+        "neural.model.boundary=construction",
+        "neural.loss.kind=backup",
+    ]
+    pcfg = train_config("double_integrator")["problem"]
+    tr = Trainer(pcfg, neural_config("double_integrator", share), "unused")
+    s = tr.sampler
+    with pytest.raises(RuntimeError, match="set_error_pool first"):
+        s.sample(2.0)
+    xc, tc = s.error_candidates(2.0)
+    assert xc.shape == (2000, 2) and float(tc.max()) <= 2.0
+    # all the error on three candidates, 1 : 2 : 3 -> probabilities 1 : 4 : 9 (power 2)
+    err = torch.zeros(2000)
+    err[[7, 70, 700]] = torch.tensor([1.0, 2.0, 3.0])
+    s.set_error_pool(xc, tc, err)
+    x, tau = s.sample(2.0)
+    assert x.shape == (1000, 2) and tau.shape == (1000,)
+    picked = x[600:]
+    hits = [int((picked == xc[i]).all(1).sum()) for i in (7, 70, 700)]
+    assert sum(hits) == 400 and hits[0] < hits[1] < hits[2]
+    assert abs(hits[2] / 400 - 9 / 14) < 0.1
+    assert torch.equal(tau[600:][(picked == xc[700]).all(1)], tc[700].expand(hits[2]))
+    # the trainer scores the pool with the loss's own error: the backup target's distance
+    tr._refresh_target()
+    e = tr._point_errors(xc, tc, distilling=False, pretraining=False)
+    with torch.no_grad():
+        want = tr.model(xc, tc) - tr._backup_labels(xc, tc)
+    torch.testing.assert_close(e, want)
+    tr.step()
+    assert tr.sampler.error_pool[0].shape == (2000, 2)
+    # the VI residual's error, too
+    res = Trainer(pcfg, neural_config("double_integrator", share[:-1]), "unused")
+    res.step()
+    assert float(res.sampler.error_pool[2].max()) < 1  # normalised probabilities
+    with pytest.raises(ValueError, match="error_share must be <= 1"):
+        neural_config("double_integrator", [*share, "neural.sampling.near_level_share=0.7"])
+    with pytest.raises(ValueError, match="error_pool and error_every"):
+        neural_config("double_integrator", [*share, "neural.sampling.error_every=0"])
+
+
 @pytest.mark.parametrize("power,share", [(1.0, 0.1), (2.0, 0.1**0.5)])
 def test_sampler_time_power_puts_samples_near_the_deadline(power, share):
     overrides = [
@@ -211,6 +292,8 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, bound
         "neural.loss.adaptive_every=3",
         "neural.sampling.near_failure_share=0.3",
         "neural.sampling.near_target_share=0.2",
+        "neural.sampling.error_share=0.25",  # its pool is checkpointed too
+        "neural.sampling.error_every=3",
         "neural.train.checkpoint_every=4",
     ]
     pcfg = train_config(overrides=overrides)["problem"]

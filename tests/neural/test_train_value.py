@@ -119,6 +119,14 @@ def test_multi_fidelity_recipe_distils_a_coarse_grid_then_refines(trained, tmp_p
     out = capsys.readouterr().out
     assert "teacher: the grid solve on [31, 31] nodes, solved" in out
     assert len(list(cache.glob("grid-*.pt"))) == 2  # the truth and the teacher
+    # the two-step form with the teacher kept near the deadline: no distillation iterations,
+    # the app still loads the teacher (loss.teacher_tau), and the refined network holds
+    refine = [*mf, "neural.curriculum.distill_iterations=0", "neural.loss.teacher_tau=0.5",
+              "neural.train.iterations=300", f"neural.train.init_from={summary['value']}"]  # fmt: skip
+    again = app.run(_compose("train_value", refine), tmp_path / "refined")
+    assert "teacher: the grid solve on [31, 31] nodes, from the cache" in capsys.readouterr().out
+    ms = again["metrics_mean"]["states"]
+    assert ms["iou"] >= 0.95 and again["iterations"] == 300
     with pytest.raises(ValueError, match="needs 2 node counts"):
         app.run(
             _compose("train_value", [*mf, "neural.curriculum.distill_grid=[31,31,31]"]),
