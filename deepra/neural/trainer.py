@@ -222,9 +222,22 @@ class Trainer:
         return self._reduce(level_weighted(self.model(x, tau) - y, y, self.cfg.loss.level_eps), tau)
 
     def _backup_labels(self, x: Tensor, tau: Tensor) -> Tensor:
-        """The one-step targets, and the teacher's values below ``loss.teacher_tau``."""
+        """The one-step targets, and the teacher's values below ``loss.teacher_tau`` (the
+        one-step target is only computed for the others)."""
         cfg = self.cfg
-        y = backup_target(
+        if cfg.loss.teacher_tau == 0:
+            return self._one_step(x, tau)
+        near = tau < cfg.loss.teacher_tau
+        y = torch.empty_like(tau)
+        far = ~near
+        y[near] = teacher_values(self.teacher, x[near], tau[near], cfg.model.squash)
+        if bool(far.any()):  # a batch all within teacher_tau has no one-step target
+            y[far] = self._one_step(x[far], tau[far])
+        return y
+
+    def _one_step(self, x: Tensor, tau: Tensor) -> Tensor:
+        cfg = self.cfg
+        return backup_target(
             self.problem,
             self.target,
             x,
@@ -234,11 +247,6 @@ class Trainer:
             self.older if cfg.loss.pessimistic else None,
             cfg.loss.derivatives,
         )
-        if cfg.loss.teacher_tau > 0:
-            near = tau < cfg.loss.teacher_tau
-            y = y.clone()
-            y[near] = teacher_values(self.teacher, x[near], tau[near], cfg.model.squash)
-        return y
 
     def _reduce(self, r: Tensor, tau: Tensor) -> Tensor:
         """The PDE or backup loss of the errors ``r``: their mean, or causally weighted."""
