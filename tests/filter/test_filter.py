@@ -27,7 +27,8 @@ OSQP_OPTS = dict(eps_abs=1e-7, eps_rel=1e-7, polishing=True, max_iter=20_000)
 CLARABEL_OPTS = dict(
     tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-12, max_iter=500, equilibrate_enable=False
 )
-FAST = settings(max_examples=60, deadline=None)
+# derandomize: the same examples every run, so a rare solver failure is a finding, not a CI flake
+FAST = settings(max_examples=60, deadline=None, derandomize=True)
 
 finite = st.floats(-3, 3, allow_nan=False)
 # Constraint coefficients are zero or of a size a solver's absolute tolerance can resolve
