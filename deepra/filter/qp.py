@@ -89,7 +89,11 @@ def solve_box_halfspace(u_nom: Array, a: Array, b: float, lo: Array, hi: Array) 
 
 
 class CvxpyBoxQP:
-    """The same QP as a cvxpy problem built once; each solve only sets parameter values."""
+    """The same QP as a cvxpy problem built once; each solve only sets parameter values.
+
+    ``exact_fallback``: when the solver fails without proving the QP infeasible, answer with
+    :func:`solve_box_halfspace` (the status says so); ``False`` returns the failure, as the
+    cross-checks against the closed form need."""
 
     def __init__(
         self,
@@ -98,8 +102,10 @@ class CvxpyBoxQP:
         solver: str = "OSQP",
         solver_options: dict | None = None,
         check_tol: float = 1e-4,
+        exact_fallback: bool = True,
     ) -> None:
         self.check_tol = check_tol
+        self.exact_fallback = exact_fallback
         self.lo = np.asarray(lo, dtype=np.float64)
         self.hi = np.asarray(hi, dtype=np.float64)
         m = self.lo.size
@@ -129,6 +135,19 @@ class CvxpyBoxQP:
             retry = self._solve(u_nom, a, b, {**self.solver_options, "equilibrate_enable": False})
             if retry.ok:
                 return QPSolution(retry.u, f"{retry.status} (retried without equilibration)")
+        # A solver that fails on a QP it did not prove infeasible (Clarabel with tight
+        # tolerances errored on u_nom = 0.0625, a = -0.125, b = -0.015625 in [0, 2], where
+        # u_nom itself is the answer) falls back on the exact projection: it is this QP.
+        if (
+            not sol.ok
+            and self.exact_fallback
+            and sol.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        ):
+            exact = solve_box_halfspace(
+                np.asarray(u_nom, dtype=np.float64), np.asarray(a, dtype=np.float64),
+                float(b), self.lo, self.hi,
+            )  # fmt: skip
+            return QPSolution(exact.u, f"{exact.status} (closed form after {sol.status})")
         return sol
 
     def _solve(self, u_nom: Array, a: Array, b: float, solver_options: dict) -> QPSolution:

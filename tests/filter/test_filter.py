@@ -113,7 +113,8 @@ def cvxpy_qp(lo, hi, solver: str) -> CvxpyBoxQP:
     key = (tuple(lo), tuple(hi), solver)
     if key not in _QPS:
         _QPS.clear()  # hypothesis draws fresh boxes; keep few problems alive
-        _QPS[key] = CvxpyBoxQP(lo, hi, solver, OSQP_OPTS if solver == "OSQP" else CLARABEL_OPTS)
+        opts = OSQP_OPTS if solver == "OSQP" else CLARABEL_OPTS
+        _QPS[key] = CvxpyBoxQP(lo, hi, solver, opts, exact_fallback=False)  # an independent check
     return _QPS[key]
 
 
@@ -132,7 +133,7 @@ def test_clarabel_reference_solves_the_instance_it_once_cycled_on():
     # hypothesis found it: with equilibration on, Clarabel 0.11.1 hit max_iter here
     u_nom, a, b = np.array([0.5625, 0.5]), np.array([-2.0, 0.0]), -1.28125
     lo, hi = np.array([0.40625, -2.0]), np.array([0.78125, -1.875])
-    sol = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, b)
+    sol = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS, exact_fallback=False).solve(u_nom, a, b)
     assert sol.ok, sol.status
     np.testing.assert_allclose(sol.u, [0.5625, -1.875], atol=1e-6, rtol=0)
     np.testing.assert_allclose(solve_box_halfspace(u_nom, a, b, lo, hi).u, sol.u, atol=1e-6)
@@ -144,6 +145,20 @@ def test_clarabel_reference_solves_the_instance_it_once_cycled_on():
     assert "retried" not in kept.status  # an explicit setting is the user's: no retry
     infeasible = CvxpyBoxQP(lo, hi, "CLARABEL").solve(u_nom, a, 10.0)
     assert not infeasible.ok and infeasible.status == "infeasible"
+
+
+def test_a_solver_error_falls_back_on_the_closed_form():
+    # a random hypothesis draw in CI: Clarabel with the tight options errors out here,
+    # although u_nom itself is the answer (a . u_nom = -0.0078 >= b)
+    u_nom, a, b = np.array([0.0625]), np.array([-0.125]), -0.015625
+    lo, hi = np.array([0.0]), np.array([2.0])
+    raw = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS, exact_fallback=False).solve(u_nom, a, b)
+    assert not raw.ok and raw.status.startswith("solver error")
+    sol = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, b)
+    assert sol.ok and sol.status == "optimal (closed form after " + raw.status + ")"
+    np.testing.assert_array_equal(sol.u, u_nom)
+    infeasible = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, 1.0)
+    assert not infeasible.ok and infeasible.status == "infeasible"  # no fallback past a proof
 
 
 # Found by a hypothesis sweep: OSQP stops at max_iter here (u_nom's clip sits on the
@@ -179,13 +194,15 @@ def test_osqp_is_accurate_or_says_it_failed(inst):
 
 def test_osqp_reports_its_iteration_limit_on_the_kept_instance():
     u_nom, a, b, lo, hi = OSQP_HITS_MAX_ITER
-    osqp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS).solve(u_nom, a, b)
+    osqp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS, exact_fallback=False).solve(u_nom, a, b)
     assert not osqp.ok and osqp.status == cp.USER_LIMIT
     exact = solve_box_halfspace(u_nom, a, b, lo, hi)  # the closed form solves it
     assert exact.ok
     np.testing.assert_allclose(exact.u, [0.1, 0.036878758131686507, u_nom[2]], rtol=0, atol=1e-12)
     # and the interior-point reference agrees with it
-    clarabel = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS).solve(u_nom, a, b)
+    clarabel = CvxpyBoxQP(lo, hi, "CLARABEL", CLARABEL_OPTS, exact_fallback=False).solve(
+        u_nom, a, b
+    )
     assert clarabel.ok, clarabel.status
     np.testing.assert_allclose(clarabel.u, exact.u, atol=1e-6, rtol=0)
 
@@ -208,7 +225,7 @@ def test_cvxpy_does_not_return_a_stale_solution():
     lo = np.array([-1.250925, -0.94839159, -1.07381428])
     hi = np.array([0.41436916, 0.40983675, -0.97381428])
     u_nom = np.array([2.98224784, 1.04259746, -2.79704932])
-    qp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS)
+    qp = CvxpyBoxQP(lo, hi, "OSQP", OSQP_OPTS, exact_fallback=False)
     for a, b in [
         ([2.43597495, 2.43597495, 0.0], -3.4503721391034334),
         ([0.0, 0.0, 2.43597495], -2.5284175430546107),
