@@ -51,10 +51,22 @@ SOLVE_GRID_KEYS = frozenset(
 
 
 def run_app(run: Any, cfg: Any) -> Any:
-    """Inside a ``@hydra.main`` function: ``run(cfg, <Hydra's run dir>, <original cwd>)``."""
-    from hydra.core.hydra_config import HydraConfig
+    """Inside a ``@hydra.main`` function: ``run(cfg, <Hydra's run dir>, <original cwd>)``.
 
-    return run(cfg, HydraConfig.get().runtime.output_dir, original_cwd())
+    In a single run, bad input (a ``ValueError`` or ``FileNotFoundError``, which deepra
+    raises with a message naming the problem) ends the command with that message as its
+    last line and exit status 1, not a traceback under Hydra's ``HYDRA_FULL_ERROR`` hint;
+    ``HYDRA_FULL_ERROR=1`` keeps the traceback. A multirun reports per job as Hydra does."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    try:
+        return run(cfg, hc.runtime.output_dir, original_cwd())
+    except (ValueError, FileNotFoundError) as e:
+        if hc.mode == RunMode.MULTIRUN or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        raise SystemExit(f"{hc.job.name}: error: {e}") from None
 
 
 def original_cwd() -> Path:

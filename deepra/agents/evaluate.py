@@ -101,11 +101,11 @@ def evaluate(
     # one problem: the env simulates the one whose value the filter uses
     problem = problem_from_config(cfg["problem"])
     env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
-    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
     space = env.action_space
-    actor = load_actor(
+    actor = load_actor(  # before the filter: a bad actor file fails before any grid solve
         actor_path, env.observation_space.shape[0], space.shape[0], space.low, space.high
     )
+    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
     target = env.problem.target if isinstance(env.problem.target, Box) else None
     names = env.problem.dynamics.state_names
     torch.manual_seed(int(seed))

@@ -35,6 +35,10 @@ from deepra.sets import Box
 
 TWO_PI = 2 * math.pi
 STARTS = ("target", "hanging")
+# The fastest start a state option may ask for, in m/s and rad/s: the cartpole problems' own
+# velocity failure bound (conf/problem/cartpole.yaml). At xdot = 1e6 the cart left the rail
+# by kilometres before MuJoCo gave up.
+MAX_START_SPEED = 20.0
 # MuJoCo resets mjData itself (with a warning) when the state blows up; counting these
 # warnings is how a step notices, instead of silently continuing from qpos0.
 _BAD = (
@@ -330,6 +334,13 @@ class CartpoleSwingupEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['state']")
         if options.get("state") is not None:
             z, kind = self.check_state(options["state"]), "given"
+            for name, v in (("xdot", z[2]), ("thetadot", z[3])):
+                if abs(v) > MAX_START_SPEED:
+                    raise ValueError(
+                        f"state {name} = {v} is beyond the start-speed bound "
+                        f"+-{MAX_START_SPEED:g} (the cartpole problems' velocity failure "
+                        "bound; MuJoCo cannot integrate much faster starts)"
+                    )
         elif self.no_reset and seed is None and self._z is not None:
             try:
                 z, kind = self.check_state(self._z), "continued"
@@ -353,6 +364,11 @@ class CartpoleSwingupEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._z is None:
             raise RuntimeError("call reset() before step()")
+        if self._steps >= self.episode_steps:  # gymnasium: a truncated episode needs a reset
+            raise RuntimeError(
+                f"the episode was truncated at its deadline ({self.episode_steps} steps); "
+                "call reset() before step()"
+            )
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (1,):
             raise ValueError(f"action must have shape (1,), got {a.shape}")

@@ -50,6 +50,10 @@ DENSE_END_KEYS = frozenset({"span", "n_times"})
 
 def output_times(horizon: float, n_times: int) -> list[float]:
     """``n_times`` slices evenly over ``[-horizon, 0]`` (the apps' ``n_times``)."""
+    if isinstance(n_times, bool) or not isinstance(n_times, int | float) or n_times != int(n_times):
+        raise ValueError(
+            f"n_times must be an integer (the number of output slices), got {n_times!r}"
+        )
     n = int(n_times)
     if n < 2:
         raise ValueError(f"n_times must be at least 2 (t = -horizon and t = 0), got {n_times}")
@@ -181,11 +185,17 @@ def solve_cached(
         if path.is_file():
             try:
                 cached = load(path, expect_problem=problem_cfg, mmap=mmap)
-            except ArtifactError:
-                cached = None  # a corrupt cache entry is recomputed, not trusted
-            if cached is not None and cached.metadata["numerics_version"] == NUMERICS_VERSION:
+                why = (
+                    f"it was solved by numerics {cached.metadata.get('numerics_version')}, "
+                    f"this code's are {NUMERICS_VERSION}"
+                )
+            except ArtifactError as e:
+                cached, why = None, f"it is unreadable ({e})"  # recomputed, not trusted
+            if cached is not None and cached.metadata.get("numerics_version") == NUMERICS_VERSION:
                 return cached, path, True
-            path.unlink()  # corrupt, or solved by other numerics: solved again
+            # a re-solve of the paper's grid takes most of an hour: say which file and why
+            warnings.warn(f"solving again over the cache entry {path}: {why}", stacklevel=2)
+            path.unlink()
         problem = (
             problem_cfg
             if isinstance(problem_cfg, ReachAvoidProblem)

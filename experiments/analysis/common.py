@@ -84,7 +84,10 @@ def load_value_file(path: Path, raw: bool = False) -> Any:
 
     if not Path(path).is_file():
         raise SystemExit(f"{path}: no such file")
-    tag = torch.load(path, mmap=True, weights_only=True).get("format")
+    from deepra.checkpoint import load_data
+
+    data = load_data(path, "network or grid-value file", SystemExit, mmap=True)
+    tag = data.get("format") if isinstance(data, dict) else None
     if tag == FORMAT:
         return load(path)
     return NeuralValue.load(path, delta=0.0 if raw else None)

@@ -204,6 +204,8 @@ def test_hanging_start_is_dm_controls() -> None:
         ([0.0, 0.0, float("inf"), 0.0], "finite"),
         ([1.81, 0.0, 0.0, 0.0], "rail"),
         ([-2.5, 0.0, 0.0, 0.0], "rail"),
+        ([0.0, 0.0, 1e6, 0.0], r"xdot = 1000000.0 is beyond the start-speed bound \+-20"),
+        ([0.0, 0.0, 0.0, -20.5], "thetadot = -20.5 is beyond the start-speed bound"),
     ],
 )
 def test_reset_rejects_bad_states(env: CartpoleSwingupEnv, state: list, match: str) -> None:
@@ -219,6 +221,18 @@ def test_reset_rejects_unknown_options(env: CartpoleSwingupEnv) -> None:
 def test_step_before_reset_raises(env: CartpoleSwingupEnv) -> None:
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1))
+
+
+def test_step_after_truncation_raises_until_reset() -> None:
+    e = CartpoleSwingupEnv(episode_steps=5)
+    e.reset(seed=0, options={"state": [0.0, 0.0, 20.0, -20.0]})  # the bound itself is allowed
+    for _ in range(5):
+        *_, trunc, _ = e.step(np.zeros(1))
+    assert trunc and e.time_to_go == 0.0
+    with pytest.raises(RuntimeError, match="truncated at its deadline.*call reset"):
+        e.step(np.zeros(1))
+    e.reset()
+    e.step(np.zeros(1))  # a new episode steps again
 
 
 def test_no_reset_continues_from_the_final_state() -> None:

@@ -212,7 +212,8 @@ def test_solve_cached_solves_once(tmp_path, monkeypatch):
     assert not cached4 and p4 != p1 and len(calls) == 2
     # a damaged entry is solved again, not trusted
     p1.write_bytes(p1.read_bytes()[:100])
-    v5, _, cached5 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    with pytest.warns(UserWarning, match=f"cache entry {p1}: it is unreadable"):
+        v5, _, cached5 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
     assert not cached5 and len(calls) == 3 and torch.equal(v5.values, v1.values)
     assert v5.metadata["numerics_version"] == gio.NUMERICS_VERSION
     # an entry solved by other numerics (an older solver) is solved again, not served
@@ -220,11 +221,13 @@ def test_solve_cached_solves_once(tmp_path, monkeypatch):
     old["numerics_version"] = gio.NUMERICS_VERSION - 1
     torch.save(old, p1)
     assert load(p1).metadata["numerics_version"] == gio.NUMERICS_VERSION - 1
-    _, _, cached6 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    with pytest.warns(UserWarning, match=f"solved by numerics {gio.NUMERICS_VERSION - 1},"):
+        _, _, cached6 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
     assert not cached6 and len(calls) == 4
     del old["numerics_version"]  # files from before the field existed count as unknown numerics
     torch.save(old, p1)
-    _, _, cached7 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
+    with pytest.warns(UserWarning, match="solved by numerics None"):
+        _, _, cached7 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
     assert not cached7 and len(calls) == 5
     _, _, cached8 = solve_cached(DI, GRID, times, FAST, tmp_path, progress=False)
     assert cached8 and len(calls) == 5
