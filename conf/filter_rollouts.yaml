@@ -26,6 +26,8 @@ rollouts:
   duration: null         # seconds from start to deadline; null = the value's horizon
   start_level: null      # starts are uniform in the grid box with V(x, -duration) >= this, V unshifted;
                          # null: the value's own level (0 for a grid, the level stored in a network's file)
+  starts_file: null      # a starts.csv of an earlier run: start from its states (another filter's
+                         # starts), not from fresh draws; n and start_level are then unused
   policies: [random, bang_bang, toward_failure, away_from_target]
   unfiltered: true       # also run each policy without the filter (the check can fail)
   seed: 0

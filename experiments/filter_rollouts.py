@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, run_app
+from deepra.config import SOLVE_GRID_KEYS, check_keys, original_cwd, resolve_path, run_app
 from deepra.filter import FilterSettings, SafetyFilter
 from deepra.filter.rollouts import POLICIES, run_rollouts, sample_safe_states
 from deepra.grid.grid import Grid
@@ -38,7 +38,7 @@ from deepra.sources import load_value
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-ROLLOUTS = {"n", "duration", "start_level", "policies", "unfiltered", "seed", "env"}
+ROLLOUTS = {"n", "duration", "start_level", "starts_file", "policies", "unfiltered", "seed", "env"}
 COLUMNS = [
     "problem",
     "grid",
@@ -182,6 +182,21 @@ def write_summary(rows: list[dict], path: Path) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+def read_starts(path: Path, dims: list[str]) -> np.ndarray:
+    """The distinct start states of an earlier run's ``starts.csv``, in its start order."""
+    if not path.is_file():
+        raise FileNotFoundError(f"rollouts.starts_file: no file at {path} (a starts.csv)")
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    missing = ({"start"} | set(dims)) - set(rows[0] if rows else ())
+    if not rows or missing:
+        raise ValueError(f"rollouts.starts_file {path}: no rows, or no column(s) {sorted(missing)}")
+    by_start: dict[int, list[float]] = {}
+    for r in rows:
+        by_start.setdefault(int(r["start"]), [float(r[k]) for k in dims])
+    return np.array([by_start[i] for i in sorted(by_start)], dtype=np.float64)
+
+
 def _write_csv(rows: list[dict], path: Path, append: bool = False) -> None:
     new = not (append and path.is_file())
     if not new:
@@ -267,9 +282,18 @@ def run(
     rows: list[dict] = []
     per_start: list[dict] = []
     dims = list(problem.dynamics.state_names)
+    given = (
+        read_starts(resolve_path(rcfg["starts_file"], base_dir), dims)
+        if rcfg.get("starts_file")
+        else None
+    )
     for d in deltas:
         level = float(start_level)
-        starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
+        if given is not None:  # another filter's starts: the two compare on the same states
+            starts = given
+        else:
+            starts = sample_safe_states(value, lo, hi, n, duration, rng, level=level)
+        n = len(starts)
         v0 = value.value(torch.as_tensor(starts, dtype=torch.float64), -duration).numpy()
         shifted = levels[d]
         delta = float(getattr(shifted, "delta", 0.0))  # null: the file's own level

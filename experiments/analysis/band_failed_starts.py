@@ -4,7 +4,8 @@
     python -m experiments.analysis.band_failed_starts \
         > experiments/results/reproduce_cpu100k/band_0.01/rollouts/failed_starts.md
 
-(``--results-dir`` names the folder of the ``starts_band_*.csv``.)
+(``--results-dir`` names the folder of the ``starts_band_*.csv``; ``--glob`` other starts
+files, e.g. ``starts_learned.csv`` of the learned filter's rollouts.)
 
 Each bin counts the rollouts (4 policies x the starts in it) and how many failed, so a cause
 that lives at high speed, where the velocity-stretched grid is coarse, shows as a rising share.
@@ -50,10 +51,10 @@ def cell_widths() -> None:
     print()
 
 
-def main(here: Path) -> None:
-    files = sorted(here.glob("starts_band_*.csv"))
+def main(here: Path, pattern: str = "starts_band_*.csv") -> None:
+    files = sorted(here.glob(pattern))
     if not files:
-        raise SystemExit(f"no starts_band_*.csv in {here}: run filter_rollouts.py first (README)")
+        raise SystemExit(f"no {pattern} in {here}: run filter_rollouts.py first (README)")
     for f in files:
         rs = rows(f)
         fails = [r for r in rs if r["failed"] == "True"]
@@ -79,4 +80,6 @@ if __name__ == "__main__":
         RESULTS / "reproduce_cpu100k" / "band_0.01" / "rollouts",
         "the rollouts' starts_band_*.csv",
     )
-    main(p.parse_args().results_dir)
+    p.add_argument("--glob", default="starts_band_*.csv", help="which starts files to read")
+    args = p.parse_args()
+    main(args.results_dir, args.glob)

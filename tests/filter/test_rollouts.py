@@ -91,6 +91,18 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
         mine = [s for s in starts if s["filtered"] == str(r["filtered"])]
         assert sum(s["failed"] == "True" for s in mine) == r["failures"]
         assert sum(s["missed"] == "True" for s in mine) == r["misses"]
+    # rollouts.starts_file: the same states again (another filter's starts), in their order
+    again = dict(cfg, rollouts={**cfg["rollouts"], "starts_file": str(tmp_path / "out" / "starts.csv"),
+                                "n": 99, "unfiltered": False})  # fmt: skip
+    load_experiment("filter_rollouts").run(again, tmp_path / "again", ROOT)
+    with (tmp_path / "again" / "starts.csv").open() as fh:
+        reused = list(csv.DictReader(fh))
+    assert [(s["start"], s["x"], s["thetadot"]) for s in reused] == [
+        (s["start"], s["x"], s["thetadot"]) for s in starts if s["filtered"] == "True"
+    ]
+    bad = dict(cfg, rollouts={**cfg["rollouts"], "starts_file": str(tmp_path / "nope.csv")})
+    with pytest.raises(FileNotFoundError, match="rollouts.starts_file"):
+        load_experiment("filter_rollouts").run(bad, tmp_path / "bad", ROOT)
     cfg["value"] = {"source": "neural", "path": str(tmp_path / "missing.pt")}
     with pytest.raises(ValueError, match="no network file"):
         load_experiment("filter_rollouts").run(cfg, tmp_path / "out2", ROOT)
