@@ -48,8 +48,9 @@ evaluate-agent: $(STAMP)
 
 # The paper's four methods and the learned-value arm x 3 seeds at the issue's CPU size as two
 # Hydra multiruns into one sweep dir (joblib locally; hydra/launcher=slurm on a cluster):
-# conf/experiment/reproduce_cpu.yaml (SAC, learned; the authors' setup), reproduce_cpu_cbf.yaml
-# (SAC-CBF) and reproduce_cpu_racbf.yaml (the RACBF arms), both on the resolved grid.
+# conf/experiment/reproduce_cpu.yaml (SAC; the authors' setup), reproduce_cpu_cbf.yaml
+# (SAC-CBF) and reproduce_cpu_racbf.yaml (the RACBF arms on the resolved grid, and the
+# learned-value arm with the same filter).
 # ~2.5 h on 2 cores, plus a one-time ~20 min solve of each grid value. Then Table 1 and
 # Figs. 3-4 from the CSVs.
 reproduce: $(STAMP)

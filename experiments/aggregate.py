@@ -10,7 +10,7 @@ into ``--out`` (default: the first directory):
   method, mean and sample std over seeds, with the paper's number beside it, the share of
   episodes that end in the target, the filter's intervention rate and fallbacks;
 - ``learned_vs_grid.csv`` / ``.md`` (when the sweep has both ``sac_racbf`` and
-  ``sac_racbf_learned``): the filter on the certified neural value against the grid value;
+  ``sac_racbf_learned``): the filter on the neural value against the grid value;
 - ``figure3.png`` / ``figure3.csv``: the reward over the first 10 s of each episode per
   method against env steps, mean and a one-std band over seeds;
 - ``figure4.png`` / ``figure4.csv``: the final distance to the target box per state
@@ -203,8 +203,8 @@ def write_learned_vs_grid(rows: list[dict], out: Path) -> bool:
             f"| {name} | {_fmt(float(by[GRID][k]), d)} | {_fmt(float(by[LEARNED][k]), d)} |"
         )
     (out / "learned_vs_grid.md").write_text(
-        "SAC-RACBF with the filter on the grid value against the same filter on the certified "
-        "neural value (V - delta).\n\n" + "\n".join(lines) + "\n"
+        "SAC-RACBF with the filter on the grid value against the same filter on the neural "
+        "value (both at their level: V - delta).\n\n" + "\n".join(lines) + "\n"
     )
     return True
 

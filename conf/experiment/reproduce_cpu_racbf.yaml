@@ -1,5 +1,7 @@
 # @package _global_
-# `make reproduce`, part 3 of 3: SAC-RACBF and SAC-RACBF-noreset with the settings of
+# `make reproduce`, part 3 of 3: SAC-RACBF, SAC-RACBF-noreset and the learned-value arm
+# (method sac_racbf_learned: the same filter on a network, value.path; dense_end is unused
+# there) with the settings of
 # reproduce_cpu.yaml plus the one-step lookahead (filter.lookahead_dt = the 0.01 s control
 # period: each action checked with one RK4 step of the model) and the discrete-time
 # fallback (filter.fallback_candidates: an infeasible QP takes the best of 21 actions by one
@@ -52,5 +54,5 @@ hydra:
   sweeper:
     params:
       problem: cartpole_resolved
-      method: sac_racbf,sac_racbf_noreset
+      method: sac_racbf,sac_racbf_noreset,sac_racbf_learned
       train.seed: 13,23,33

@@ -1,11 +1,15 @@
 # @package _global_
-# SAC-RACBF on the learned value: the tube-value filter with the certified DeepReach-style
-# network of issue 5 (V - delta, delta stored in the file) in place of the grid value.
-# weights/cartpole_learned_value.pt (weights/README.md) is the same network as
-# experiments/results/neural_cartpole/backup_boundary_loss/value_certified.pt (delta 0.541:
-# 2,000 + 3,000 rollouts) at the level of a certification with 10x the calibration rollouts, delta 0.635
-# (experiments/results/reproduce_cpu100k/learned_arm/: from V >= 0.541 the filter let 8 of
-# 1,000 adversarial rollouts fail, from V >= 0.635 none).
+# SAC-RACBF on the learned value: the tube-value filter with a DeepReach-style network in
+# place of the grid value, run with Table 1's reach-avoid settings (conf/experiment/
+# reproduce_cpu_racbf.yaml: problem cartpole_resolved, lookahead, fallback of 21, margin 0.2
+# faded out over a band of 0.01, V - 0.05), so that only the value differs.
+# weights/cartpole_distilled_value.pt (weights/README.md) is the 4 x 128 network distilled
+# from a 31^4 grid (experiments/results/neural/cartpole/distilled_4x128_seed0/). Of the
+# issue-24 networks it is the one a filter can use: the backup-refined ones (neural=
+# multifidelity, teacher2_*) are false-safe on 5 to 6.5 % of the box far from the deadline,
+# and behind them a fixed actor was unsafe in 10 of 10 episodes. No level certifies it
+# (experiments/results/neural/certification/), so the filter keeps the grid arm's level.
+# Results: experiments/results/reproduce_cpu100k/learned_distilled/.
 method:
   name: sac_racbf_learned
   filter: true
@@ -13,5 +17,5 @@ problem:
   mode: tube
 value:
   source: neural
-  path: weights/cartpole_learned_value.pt
-  delta: null
+  path: weights/cartpole_distilled_value.pt
+  delta: 0.05

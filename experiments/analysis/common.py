@@ -93,6 +93,18 @@ def load_value_file(path: Path, raw: bool = False) -> Any:
     return NeuralValue.load(path, delta=0.0 if raw else None)
 
 
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """``rows`` as a CSV with a header: the union of their keys, in first-seen order (a key a
+    row lacks is left empty)."""
+    import csv
+
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with Path(path).open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, restval="")
+        w.writeheader()
+        w.writerows(rows)
+
+
 def chunked_values(value: Any, points: torch.Tensor, t: float, chunk: int = CHUNK) -> torch.Tensor:
     """``value.value(points, t)`` on the CPU, ``chunk`` points at a time, without gradients."""
     with torch.no_grad():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import os
 import subprocess
 import sys
@@ -16,7 +15,6 @@ from reference import load_experiment
 from deepra.neural.value import NeuralValue
 
 ROOT = Path(__file__).resolve().parents[2]
-RECERTIFY = "experiments/results/reproduce_cpu100k/learned_arm/recertify.json"
 
 
 def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
@@ -65,14 +63,14 @@ def test_submitit_local_sweep_then_aggregate(tmp_path, grid_cache):
 @pytest.mark.parametrize(
     "experiment, steps, margin, seeds, methods, problem",
     [
-        ("reproduce_cpu", 100_000, 0.2, 3, ["sac", "sac_racbf_learned"], "cartpole"),
+        ("reproduce_cpu", 100_000, 0.2, 3, ["sac"], "cartpole"),
         ("reproduce_cpu_cbf", 100_000, 0.2, 3, ["sac_cbf"], "cartpole_resolved"),
         (
             "reproduce_cpu_racbf",
             100_000,
             0.2,
             3,
-            ["sac_racbf", "sac_racbf_noreset"],
+            ["sac_racbf", "sac_racbf_noreset", "sac_racbf_learned"],
             "cartpole_resolved",
         ),
         (
@@ -118,9 +116,10 @@ def test_reproduce_experiments_compose_every_job(
                 assert cfg.filter.lookahead_dt == 0.01 and cfg.filter.fallback_candidates == 21
             if cfg.value.source == "neural":  # the learned arm's network is in the repository
                 assert (ROOT / cfg.value.path).is_file()
-                # ... at the level its recertification found (learned_arm/recertify.json)
-                cert = json.loads((ROOT / RECERTIFY).read_text())["certificate"]
-                assert NeuralValue.load(ROOT / cfg.value.path).delta == cert["delta"]
+                # ... the distilled network, filtered at the grid arm's level (no network has
+                # a certified level: experiments/results/neural/certification/)
+                assert NeuralValue.load(ROOT / cfg.value.path).delta == 0.0
+                assert cfg.value.delta == 0.05
     GlobalHydra.instance().clear()
 
 

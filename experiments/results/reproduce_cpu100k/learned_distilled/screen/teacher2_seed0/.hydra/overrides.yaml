@@ -1,0 +1,9 @@
+- evaluate.actor=weights/demo_actor.pt
+- method=sac_racbf_learned
+- problem=cartpole_resolved
+- filter=lookahead
+- filter.margin_band=0.01
+- value.path=experiments/results/neural/cartpole/teacher2_seed0/value.pt
+- value.delta=0.05
+- evaluate.episodes=10
+- train.threads=1
