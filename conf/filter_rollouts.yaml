@@ -31,6 +31,8 @@ rollouts:
   policies: [random, bang_bang, toward_failure, away_from_target]
   unfiltered: true       # also run each policy without the filter (the check can fail)
   seed: 0
+  disturbance: none      # none | uniform | bang_bang | adversarial (the worst case for the filter's
+                         # value): d in the problem's box at every control step (conf/env/)
   env: cartpole_swingup  # conf/env/<name>.yaml (timestep, rail); the problem comes from above
 
 results_dir: null        # also append the rows to <results_dir>/rollouts.csv (and rewrite the table)

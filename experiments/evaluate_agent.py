@@ -62,6 +62,7 @@ def run(
     summary["filter"] = plain["filter"]
     summary["dense_end"] = plain.get("dense_end")
     summary["value"] = plain.get("value")
+    summary["disturbance"] = plain["env"].get("disturbance", "none")
     summary["evaluate"] = {k: ecfg[k] for k in ("episodes", "seed", "deterministic")}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(

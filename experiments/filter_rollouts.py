@@ -38,7 +38,10 @@ from deepra.sources import load_value
 from deepra.value import ShiftedValue
 
 TOP = SOLVE_GRID_KEYS | {"filter", "rollouts", "results_dir", "value"}
-ROLLOUTS = {"n", "duration", "start_level", "starts_file", "policies", "unfiltered", "seed", "env"}
+ROLLOUTS = {
+    "n", "duration", "start_level", "starts_file", "policies", "unfiltered", "seed", "env",
+    "disturbance",
+}  # fmt: skip
 COLUMNS = [
     "problem",
     "grid",
@@ -50,6 +53,7 @@ COLUMNS = [
     "margin_band",
     "start_level",
     "duration",
+    "disturbance",
     "policy",
     "filtered",
     "rollouts",
@@ -83,6 +87,8 @@ def legacy_row(r: dict) -> dict:
     column ends in ``(delta <level>)``) and drew the starts from ``V - level``; a grid's
     shift was already the whole level. ``delta`` and ``start_level`` are now levels of the
     unshifted value, so a network's rows add its stored level to both."""
+    if not r.get("disturbance"):  # rows from before the simulator had disturbances
+        r = {**r, "disturbance": "none"}
     if "value_shift" not in r or r.get("delta") not in (None, ""):
         return r
     out = {k: v for k, v in r.items() if k != "value_shift"}
@@ -101,6 +107,7 @@ def write_table(rows: list[dict], path: Path) -> None:
         "margin",
         "delta",
         "lookahead",
+        "disturbance",
         "policy",
         "filter",
         "rollouts",
@@ -123,6 +130,7 @@ def write_table(rows: list[dict], path: Path) -> None:
                     f"{float(r['margin']):g}",
                     f"{float(r['delta']):g}",
                     str(r.get("lookahead_dt") or "off"),
+                    str(r["disturbance"]),
                     str(r["policy"]),
                     "on" if str(r["filtered"]) in ("True", "true", "1") else "off",
                     str(r["rollouts"]),
@@ -151,6 +159,7 @@ def write_summary(rows: list[dict], path: Path) -> None:
             f"{float(r['margin']):g}" if on else "-",
             f"{float(r['delta']):g}",
             str(r.get("lookahead_dt") or "off") if on else "-",
+            str(r["disturbance"]),
             int(r["rollouts"]),
         )
         g = groups.setdefault(key, [0, 0, 0, 0, 0, 0, 0])
@@ -167,6 +176,7 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "margin",
         "delta",
         "lookahead",
+        "disturbance",
         "policies x rollouts",
         "failures",
         "misses",
@@ -174,9 +184,10 @@ def write_summary(rows: list[dict], path: Path) -> None:
         "fallback steps",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for (prob, alpha, margin, delta, ahead, n), g in sorted(groups.items()):
+    for (prob, alpha, margin, delta, ahead, dist, n), g in sorted(groups.items()):
         lines.append(
-            f"| {prob} | {alpha} | {margin} | {delta} | {ahead} | {g[6]} x {n} | {g[1]} / {g[0]} | "
+            f"| {prob} | {alpha} | {margin} | {delta} | {ahead} | {dist} | {g[6]} x {n} | "
+            f"{g[1]} / {g[0]} | "
             f"{g[2]} / {g[0]} | {100 * g[4] / g[3]:.0f} % | {100 * g[5] / g[3]:.0f} % |"
         )
     path.write_text("\n".join(lines) + "\n")
@@ -314,6 +325,7 @@ def run(
                         filtered=filtered,
                         env_config=rcfg["env"],
                         progress=bool(plain["progress"]),
+                        disturbance=str(rcfg.get("disturbance") or "none"),
                     )
                     row = dict(
                         problem=name,

@@ -4,7 +4,8 @@
 
 One row per run: the actor's run, the filter's value (problem, dense end), lookahead, the
 fallback (bang-bang, or the discrete-time choice of N actions), margin, the value's shift
-(``value.delta``; "-" in summaries written before it was recorded), episodes, % unsafe,
+(``value.delta``; "-" in summaries written before it was recorded), the env's disturbance,
+episodes, % unsafe,
 % ending in the target, reward over the first 10 s and fallbacks per episode; sorted by
 actor, then problem, dense end, lookahead, fallback and shift.
 """
@@ -18,7 +19,7 @@ from pathlib import Path
 
 HEADER = (
     "| actor | filter's value: problem | dense end | lookahead | fallback | margin | shift "
-    "| episodes "
+    "| disturbance | episodes "
     "| % unsafe | % ending in target | reward first 10 s | fallbacks / episode |"
 )
 
@@ -41,6 +42,7 @@ def row(summary: dict, label: str | None = None) -> tuple:
         f"best of {f['fallback_candidates']}" if f.get("fallback_candidates") else "bang-bang",
         f"{f['margin']:g}",
         _shift(summary.get("value")),
+        str(summary.get("disturbance", "none")),  # none before the env had disturbances
         str(summary["episodes"]),
         f"{summary['pct_unsafe']:.1f}",
         f"{summary['pct_in_target']:.1f}",
@@ -60,7 +62,7 @@ def table(run_dirs: list[str], by_dir: bool = False) -> str:
         rows.append(row(json.loads(path.read_text()), Path(d).name if by_dir else None))
     rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[4], r[6]))
     header = HEADER.replace("| actor |", "| evaluation |", 1) if by_dir else HEADER
-    lines = [header, "|" + "---|" * 12] + ["| " + " | ".join(r) + " |" for r in rows]
+    lines = [header, "|" + "---|" * 13] + ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 

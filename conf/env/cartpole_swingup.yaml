@@ -12,3 +12,4 @@ env:
   start: target              # target: uniform in the target box (the authors' code) | hanging: dm_control's centred start
   no_reset: false            # true: each episode starts where the previous one ended (SAC-RACBF-noreset)
   observe_time: false        # true: the obs also carries the episode's phase [cos, sin](2 pi k / 1500), so a time-varying filter is Markov to the agent (not in the paper)
+  disturbance: none          # none | uniform | bang_bang | adversarial: d in the problem's box each control step, as the model's D d (deepra/envs/disturbance.py); adversarial needs env.set_adversary

@@ -26,6 +26,7 @@ from deepra.agents.sac import Actor, SACConfig
 from deepra.agents.train import build_filter
 from deepra.checkpoint import check_version, load_data
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
+from deepra.envs.disturbance import attach_adversary
 from deepra.problem import problem_from_config
 from deepra.sets import Box
 
@@ -106,6 +107,7 @@ def evaluate(
         actor_path, env.observation_space.shape[0], space.shape[0], space.low, space.high
     )
     filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
+    attach_adversary(env, filt.value_fn if filt is not None else None)
     target = env.problem.target if isinstance(env.problem.target, Box) else None
     names = env.problem.dynamics.state_names
     torch.manual_seed(int(seed))

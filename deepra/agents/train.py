@@ -75,6 +75,7 @@ from deepra.agents.run_settings import TOP, AgentRun
 from deepra.agents.sac import SAC
 from deepra.checkpoint import atomic_torch_save, stop_on_signals
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
+from deepra.envs.disturbance import attach_adversary
 from deepra.filter import FilterSettings, SafetyFilter
 from deepra.problem import ReachAvoidProblem, problem_from_config
 from deepra.sets import Box
@@ -173,6 +174,7 @@ class Trainer:
         if run.filter is not None:
             self.filter = SafetyFilter.from_settings(run.filter, problem.dynamics, value)
             self.filter_info = f"{problem.mode.value} value from {value_info or repr(value)}"
+        attach_adversary(self.env, value)  # env.disturbance=adversarial attacks the filter's V
 
         space = self.env.action_space
         self.act_lo = space.low.astype(np.float64)

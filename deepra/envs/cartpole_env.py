@@ -27,6 +27,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from deepra.config import CONF_DIR, problem_config
+from deepra.envs.disturbance import DISTURBANCES, GradFn, control_step
 from deepra.envs.model import CartPoleParams
 from deepra.envs.rewards import swingup_reward
 from deepra.envs.scalar_sets import compile_set
@@ -71,8 +72,11 @@ class EnvSettings:
     start: str = "target"
     no_reset: bool = False
     observe_time: bool = False
+    disturbance: str = "none"
 
     def __post_init__(self) -> None:
+        if self.disturbance not in DISTURBANCES:
+            raise ValueError(f"disturbance must be one of {DISTURBANCES}, got {self.disturbance!r}")
         if self.start not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
         for key in ("episode_steps", "reward_steps"):
@@ -97,6 +101,7 @@ class EnvSettings:
         (runs recorded before the key existed observed no time)."""
         node = {k: v for k, v in dict(node).items() if k != "id"}
         node.setdefault("observe_time", False)
+        node.setdefault("disturbance", "none")  # runs before the key had none
         known = {f.name for f in dataclasses.fields(cls)}
         missing, unknown = known - set(node), set(node) - known
         if missing or unknown:
@@ -164,6 +169,7 @@ class CartpoleSwingupEnv(gym.Env):
         start: str | None = None,
         no_reset: bool | None = None,
         observe_time: bool | None = None,
+        disturbance: str | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
@@ -177,6 +183,7 @@ class CartpoleSwingupEnv(gym.Env):
             start=start,
             no_reset=no_reset,
             observe_time=observe_time,
+            disturbance=disturbance,
         )
         legacy = None
         if not isinstance(config, EnvSettings):
@@ -214,6 +221,8 @@ class CartpoleSwingupEnv(gym.Env):
         self.reward_steps = cfg.reward_steps
         self.no_reset = cfg.no_reset
         self.observe_time = cfg.observe_time
+        self.disturbance = cfg.disturbance
+        self._grad_fn: GradFn | None = None  # adversarial: grad V(x, time to go)
 
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         hi = np.array([np.inf, 1.0, 1.0, np.inf, np.inf] + [1.0, 1.0] * self.observe_time)
@@ -381,7 +390,7 @@ class CartpoleSwingupEnv(gym.Env):
 
         d = self.data
         d.ctrl[0] = u
-        mujoco.mj_step(self.model, d)
+        w = self._disturb(d)
         bad = sum(d.warning[w].number for w in _BAD)
         if bad != self._bad:
             raise RuntimeError(f"MuJoCo reported an unstable state after {self._steps} steps")
@@ -396,8 +405,28 @@ class CartpoleSwingupEnv(gym.Env):
         self._steps += 1
         info = self._info(z)
         info["action_clipped"] = clipped
+        info["disturbance"] = w.tolist()
         truncated = self._steps >= self.episode_steps
         return self._obs(z), reward, False, truncated, info
+
+    def set_adversary(self, grad_fn: GradFn | None) -> None:
+        """``grad_fn(x, time_to_go) -> grad V`` of the value whose worst case
+        ``disturbance: adversarial`` applies (the Hamiltonian's ``d*``)."""
+        self._grad_fn = grad_fn
+
+    def _disturb(self, d: mujoco.MjData) -> np.ndarray:
+        """One control step under this env's disturbance; the ``d`` applied."""
+        grad = None
+        if self.disturbance == "adversarial":
+            if self._grad_fn is None:
+                raise RuntimeError(
+                    "disturbance 'adversarial' needs the value it attacks: call "
+                    "env.set_adversary(grad_fn) first"
+                )
+            grad = np.asarray(self._grad_fn(np.array(self._z), self.time_to_go), dtype=np.float64)
+        return control_step(
+            self.disturbance, self.model, d, self.problem.dynamics, self.np_random, grad
+        )
 
     def _obs(self, z: Sequence[float]) -> np.ndarray:
         x, th, xd, thd = z

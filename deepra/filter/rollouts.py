@@ -132,6 +132,7 @@ class RolloutStats:
 
     policy: str
     filtered: bool
+    disturbance: str
     rollouts: int
     failures: int  # rollouts with any step in the failure set
     misses: int  # rollouts not in the target at t = 0 (whether or not they failed)
@@ -161,8 +162,12 @@ def run_rollouts(
     filtered: bool = True,
     env_config: Mapping[str, Any] | str = "cartpole_swingup",
     progress: bool = True,
+    disturbance: str = "none",
 ) -> RolloutStats:
-    """Roll every start out for ``duration`` seconds (the time-to-go at the start)."""
+    """Roll every start out for ``duration`` seconds (the time-to-go at the start).
+
+    ``disturbance`` (deepra/envs/disturbance.py) acts in every env, each seeded from
+    ``seed`` and its index; ``adversarial`` is the worst case for the filter's own value."""
     import time
 
     start_time = time.perf_counter()
@@ -172,9 +177,16 @@ def run_rollouts(
     steps = int(round(duration / env0.dt))
     if abs(steps * env0.dt - duration) > 1e-9:
         raise ValueError(f"duration {duration} is not a whole number of {env0.dt} s steps")
-    envs = [CartpoleSwingupEnv(env_config, problem=problem, episode_steps=steps) for _ in starts]
-    for env, z in zip(envs, starts, strict=True):
-        env.reset(options={"state": z})
+    envs = [
+        CartpoleSwingupEnv(
+            env_config, problem=problem, episode_steps=steps, disturbance=disturbance
+        )
+        for _ in starts
+    ]
+    grads = np.zeros((len(envs), problem.dynamics.state_dim))  # this step's grad V, per env
+    for i, (env, z) in enumerate(zip(envs, starts, strict=True)):
+        env.reset(seed=int(seed) * 1_000_003 + i, options={"state": z})
+        env.set_adversary(lambda x, tau, i=i: grads[i])
     n = len(envs)
     failed = np.zeros(n, dtype=bool)
     interventions = fallbacks = 0
@@ -205,6 +217,9 @@ def run_rollouts(
             fallbacks += int(out.fallback.sum())
         else:
             u = u_nom
+        if disturbance == "adversarial":  # the worst case against the filter's value
+            t = -min(tau, safety_filter.value_fn.horizon)
+            grads[:] = safety_filter.value_fn.evaluate(torch.as_tensor(z), t).grad.numpy()
         info = []
         for i, env in enumerate(envs):
             _, _, _, _, inf = env.step(u[i])
@@ -215,6 +230,7 @@ def run_rollouts(
     return RolloutStats(
         policy=policy_name,
         filtered=filtered,
+        disturbance=disturbance,
         rollouts=n,
         failures=int(failed.sum()),
         misses=int(missed.sum()),

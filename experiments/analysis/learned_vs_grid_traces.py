@@ -88,7 +88,8 @@ def run(actors: list[Path], episodes: int, seed: int, extra: dict[str, list[str]
     rows, traces = [], []
     for actor_path in actors:
         actor = load_actor(actor_path, env.observation_space.shape[0], 1, space.low, space.high)
-        name = actor_path.parent.name
+        # a run's actor.pt is named by its run dir; a collected <name>.pt by its own name
+        name = actor_path.parent.name if actor_path.name == "actor.pt" else actor_path.stem
         for fname, filt in filters.items():
             torch.manual_seed(seed)
             obs, info = env.reset(seed=seed)

@@ -55,12 +55,22 @@ def test_app_writes_episodes_and_summary(grid_cache, actor_file, tmp_path):
     assert saved["value"]["source"] == "grid" and saved["value"]["delta"] is None
     table = load_experiment("tabulate_evaluations").table([str(tmp_path)])
     assert f"| {summary['pct_in_target']:.1f} |" in table.splitlines()[2]
-    assert "| 0 | 3 |" in table.splitlines()[2]  # no shift on the grid value, 3 episodes
+    assert "| 0 | none | 3 |" in table.splitlines()[2]  # no shift, no disturbance, 3 episodes
     by_dir = load_experiment("tabulate_evaluations").table([str(tmp_path)], by_dir=True)
     assert by_dir.splitlines()[2].startswith(f"| {tmp_path.name} |")
     shifted = APP.run(eval_config(grid_cache, actor_file, "value.delta=0.05"), tmp_path / "s")
     assert shifted["value"]["delta"] == 0.05
-    assert "| 0.05 | 3 |" in load_experiment("tabulate_evaluations").table([str(tmp_path / "s")])
+    assert "| 0.05 | none | 3 |" in load_experiment("tabulate_evaluations").table(
+        [str(tmp_path / "s")]
+    )
+    # env.disturbance: the worst case for the filter's own value, recorded in the summary
+    adv = APP.run(
+        eval_config(grid_cache, actor_file, "env.disturbance=adversarial"), tmp_path / "a"
+    )
+    assert adv["disturbance"] == "adversarial"
+    assert "| adversarial | 3 |" in load_experiment("tabulate_evaluations").table(
+        [str(tmp_path / "a")]
+    )
     assert summary["pct_in_target"] == pytest.approx(
         100 * np.mean([int(r["in_target_final"]) for r in rows])
     )

@@ -378,3 +378,21 @@ def test_grid_value_delta_filters_on_the_shifted_value(grid_cache, tmp_path):
     np.testing.assert_array_equal(g1, g0)
     with pytest.raises(ValueError, match="value.delta must be a number"):
         Trainer.from_config({**cfg, "value": {**cfg["value"], "delta": "big"}}, tmp_path / "b")
+
+
+def test_an_adversarial_disturbance_attacks_the_filters_value(grid_cache, tmp_path):
+    """env.disturbance=adversarial in training: the env takes d* for the filter's own value;
+    plain SAC has no value to attack, and says so."""
+    from deepra.agents.train import Trainer
+
+    cfg = tiny_config(grid_cache, "train.total_steps=150", "env.disturbance=adversarial")
+    trainer = Trainer.from_config(cfg, tmp_path / "adv")
+    trainer.run()
+    rows = list(csv.DictReader(open(tmp_path / "adv" / "episodes.csv")))
+    assert rows and trainer.env.disturbance == "adversarial"
+    x, tau = trainer.env.state, trainer.env.time_to_go
+    grad = trainer.filter.value_fn.evaluate_one(x, -min(tau, trainer.filter.value_fn.horizon))[2]
+    np.testing.assert_array_equal(trainer.env._grad_fn(x, tau), grad)
+    plain = tiny_config(grid_cache, "env.disturbance=adversarial", method="sac")
+    with pytest.raises(ValueError, match="adversarial is the worst case for a filter's value"):
+        Trainer.from_config(plain, tmp_path / "sac")

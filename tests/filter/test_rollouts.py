@@ -100,6 +100,13 @@ def test_the_app_runs_on_a_neural_value(tmp_path):
     assert [(s["start"], s["x"], s["thetadot"]) for s in reused] == [
         (s["start"], s["x"], s["thetadot"]) for s in starts if s["filtered"] == "True"
     ]
+    # rollouts.disturbance: the worst case against the filter's own value, recorded per row
+    adv = {**again["rollouts"], "disturbance": "adversarial"}
+    rows_adv = load_experiment("filter_rollouts").run(
+        dict(cfg, rollouts=adv), tmp_path / "adv", ROOT
+    )
+    assert [r["disturbance"] for r in rows_adv] == ["adversarial"]
+    assert "| adversarial |" in (tmp_path / "adv" / "rollouts.md").read_text()
     bad = dict(cfg, rollouts={**cfg["rollouts"], "starts_file": str(tmp_path / "nope.csv")})
     with pytest.raises(FileNotFoundError, match="rollouts.starts_file"):
         load_experiment("filter_rollouts").run(bad, tmp_path / "bad", ROOT)
@@ -153,9 +160,13 @@ def test_rows_written_with_value_shift_read_in_todays_terms():
 
     legacy_row = load_experiment("filter_rollouts").legacy_row
     grid = {"grid": "51 over [-1.9, 1.9] ...", "value_shift": "0.05", "start_level": "0.0"}
-    assert legacy_row(grid) == {"grid": grid["grid"], "delta": 0.05, "start_level": 0.0}
+    want = {"grid": grid["grid"], "delta": 0.05, "start_level": 0.0, "disturbance": "none"}
+    assert legacy_row(grid) == want
     net = {"grid": "neural v.pt (delta 0.541218)", "value_shift": "0.0", "start_level": "0.0"}
     got = legacy_row(net)
     assert got["delta"] == pytest.approx(0.541218) and got["start_level"] == pytest.approx(0.541218)
-    today = {"grid": "neural v.pt (delta 0)", "delta": 0.3, "start_level": 0.3}
+    today = {"grid": "neural v.pt (delta 0)", "delta": 0.3, "start_level": 0.3,
+             "disturbance": "uniform"}  # fmt: skip
     assert legacy_row(today) is today
+    # rows from before the simulator's disturbances had none
+    assert legacy_row({"delta": 0.3, "start_level": 0.0})["disturbance"] == "none"
