@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import mujoco
 import numpy as np
+import torch
 
 from deepra.dynamics import ControlAffineDynamics
 from deepra.value import ValueFunction
@@ -50,8 +51,8 @@ def draw_disturbance(
     if kind == "adversarial":
         if grad is None:
             raise ValueError("an adversarial disturbance needs grad V at the state")
-        sd = grad @ dynamics.affine_terms(x)[2]
-        return np.where(sd > 0, lo, np.where(sd < 0, hi, (lo + hi) / 2))
+        xt, pt = (torch.as_tensor(np.asarray(a, dtype=np.float64)) for a in (x, grad))
+        return dynamics.optimal_disturbance(xt, pt).numpy()
     raise ValueError(f"disturbance must be one of {DISTURBANCES}, got {kind!r}")
 
 
@@ -111,9 +112,8 @@ def adversary_of(value_fn: ValueFunction) -> GradFn:
     at the state and time to go (frozen beyond its horizon, as the filter reads it)."""
 
     def grad(x: np.ndarray, tau: float) -> np.ndarray:
-        return value_fn.evaluate_one(np.asarray(x, dtype=np.float64), -min(tau, value_fn.horizon))[
-            2
-        ]
+        t = -min(tau, value_fn.horizon)
+        return value_fn.evaluate_one(np.asarray(x, dtype=np.float64), t)[2]
 
     return grad
 

@@ -20,6 +20,8 @@ both filters, and writes into ``--out``:
 - ``rollouts.md`` / ``rollouts.csv``: failures, deadline misses, interventions, fallbacks,
   the lowest ``V`` and ``rate_error_p01`` (realised minus predicted dV/dt over a control
   step on the changed steps, 1 % quantile) per policy and filter;
+- ``runs.md`` / ``runs.csv``: per arm and seed, the unsafe episodes (and when), episodes at
+  base, reward, filter activity, lowest ``V`` and final distances (:func:`run_table`);
 - ``tb/``: the same curves as TensorBoard scalars (``grid/*``, ``learned/*``) and the figure.
 """
 
@@ -52,6 +54,45 @@ ROLLOUT_KEYS = [
     "min_value",
     "rate_error_p01",
 ]
+
+
+def run_table(runs: dict, arms: dict[str, str], last: int = 10, early: int = 35) -> list[dict]:
+    """Per arm and seed, from ``episodes.csv``: unsafe episodes (all, within the first
+    ``early``, with filtered random seed steps), episodes at base, the reward over the last
+    ``last`` episodes, filter activity, the lowest ``V - level``, the mean final distance to
+    the target over the last ``last`` episodes and the run's wall time."""
+    out = []
+    for (method, seed), rows in sorted(runs.items(), key=lambda kv: (arms[kv[0][0]], kv[0][1])):
+        col = lambda k, rs=rows: np.array([float(r[k]) for r in rs])  # noqa: E731
+        unsafe = [r for r in rows if r["unsafe"] == "1"]
+        tail = rows[-last:]
+        out.append({
+            "arm": arms[method], "seed": seed, "episodes": len(rows), "unsafe": len(unsafe),
+            f"unsafe_first_{early}": sum(int(r["episode"]) < early for r in unsafe),
+            "unsafe_with_random_steps": sum(int(r["random_steps"]) > 0 for r in unsafe),
+            "in_target": int(col("in_target_final").sum()),
+            "reward_last": float(col("reward_first_10s", tail).mean()),
+            "steps_changed": float(col("intervention_rate").mean()),
+            "fallbacks_per_episode": float(col("fallbacks").mean()),
+            "lowest_value": float(col("min_value").min()),
+            **{f"final_{k}_last": float(col(k, tail).mean()) for k in ("dist_x", "dist_xdot", "dist_thetadot")},
+            "wall_minutes": float(rows[-1]["wall_s"]) / 60,
+        })  # fmt: skip
+    return out
+
+
+def write_run_table(rows: list[dict], out: Path) -> None:
+    write_csv(out / "runs.csv", rows)
+    head = list(rows[0])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in r.values()]
+        lines.append("| " + " | ".join(cells) + " |")
+    (out / "runs.md").write_text(
+        "Per run, from its episodes.csv (final distances and reward: the last 10 episodes).\n\n"
+        + "\n".join(lines)
+        + "\n"
+    )
 
 
 def read_rollouts(path: Path) -> list[dict]:
@@ -309,6 +350,7 @@ def main(argv: list[str] | None = None) -> int:
                     w.writerow(
                         [key, arm, i, int(c["step"][i]), c["mean"][i], c["std"][i], c["seeds"]]
                     )
+    write_run_table(run_table(runs, arms), args.out)
     table = rollout_table(read_rollouts(args.grid_rollouts), read_rollouts(args.learned_rollouts))
     write_rollouts(table, args.out)
     slices = level_sets(args.network, args.grid)
@@ -319,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     png = headline(data, slices, table, traces, args.out, args.level)
     write_tensorboard(data, png, args.out / "tb")
     print((args.out / "rollouts.md").read_text())
-    print(f"wrote {png}, headline.csv, rollouts.md/csv and tb/ in {args.out}")
+    print(f"wrote {png}, headline.csv, runs.md/csv, rollouts.md/csv and tb/ in {args.out}")
     return 0
 
 

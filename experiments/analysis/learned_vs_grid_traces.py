@@ -70,6 +70,34 @@ def first_unsafe(x: np.ndarray, tau: float, values: dict, names) -> dict:
     return out
 
 
+def trace_lines(traces: list[dict]) -> list[str]:
+    """Per actor and acting filter (first episode): the time to go at which each value, less
+    its level, first falls below 0 (after the first 5 s, where both are frozen), and on how
+    many of the episode's steps it is below."""
+    lines = [
+        "First episode of each actor: time to go (s) at which each value first falls below "
+        "its level.",
+        "",
+        "| actor | filter acting | learned V < level | grid V < level | steps with learned V < "
+        "level | steps with grid V < level |",
+        "|---|---|---|---|---|---|",
+    ]
+    for actor in dict.fromkeys(r["actor"] for r in traces):
+        for fname in FILTERS:
+            mine = [r for r in traces if r["actor"] == actor and r["filter"] == fname]
+            first = [
+                next((f"{r['time_to_go']:.2f}" for r in mine
+                      if r["time_to_go"] <= 10.0 and r[key] < 0), "never")
+                for key in ("v_learned", "v_grid")
+            ]  # fmt: skip
+            below = [sum(r[key] < 0 for r in mine) for key in ("v_learned", "v_grid")]
+            lines.append(
+                f"| {actor} | {fname} | {first[0]} | {first[1]} | {below[0]} / {len(mine)} | "
+                f"{below[1]} / {len(mine)} |"
+            )
+    return lines
+
+
 def run(actors: list[Path], episodes: int, seed: int, extra: dict[str, list[str]], out: Path):
     from tqdm.auto import tqdm
 
@@ -142,6 +170,7 @@ def run(actors: list[Path], episodes: int, seed: int, extra: dict[str, list[str]
             f"{100 * np.mean([r['interventions'] for r in mine]) / 1500:.1f} % | "
             f"{np.mean([r['fallbacks'] for r in mine]):.0f} |"
         )
+    lines += ["", *trace_lines(traces)]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
