@@ -7,13 +7,19 @@ once and cached; ``--problem`` picks another):
 - the closed form with the one-step lookahead (``lookahead_dt=0.01``) per call;
 - the same plus the discrete-time fallback (``fallback_candidates=21``) per call, and per
   call that falls back (where it does its work);
+- the deployed configuration of Table 1's reach-avoid rows (conf/experiment/
+  reproduce_cpu_racbf.yaml): the closed form with the lookahead and the fallback, margin 0.2
+  faded over ``margin_band = 0.01``, on ``V - 0.05`` of the value with a dense end (the last
+  0.5 s from a 101-slice solve spliced in; on the demo grid the end solve takes ~15 s once,
+  then comes from the cache), per call and per call that falls back;
 - the cvxpy QP built once with parameters (DPP), OSQP, per call;
 - the baseline of building a fresh cvxpy problem every call (what the authors' filter
   library does), per call, with the same value lookup;
 - ``filter_batch`` over 4096 states: states per second.
 
 Each figure is the best of several rounds (the least disturbed by other load); ratios are
-against the closed form measured in the same run.
+against the closed form measured in the same run. The last line says PASS or MISS for the
+closed form against its 50 us target.
 
     .venv/bin/python benchmarks/filter_latency.py [--problem cartpole_demo] [--calls 5000]
 """
@@ -34,8 +40,10 @@ from deepra.filter import FilterSettings, SafetyFilter
 from deepra.grid import Grid
 from deepra.grid.io import solve_from_config
 from deepra.problem import problem_from_config
+from deepra.value import ShiftedValue
 
 ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 50e-6  # the closed form's per-call budget (value lookup included)
 
 
 def fresh_cvxpy_filter(filt: SafetyFilter, x: np.ndarray, tau: float, u_nom: np.ndarray):
@@ -72,11 +80,16 @@ def main() -> None:
     torch.set_num_threads(1)  # one control loop, one core: what a robot's filter gets
 
     # The same config (and so the same cache entry) as `experiments/solve_grid.py problem=...`.
-    cfg = app_config("solve_grid", [f"problem={args.problem}", "progress=false"])
+    overrides = [f"problem={args.problem}", "progress=false"]
+    cfg = app_config("solve_grid", overrides)
     problem = problem_from_config(cfg["problem"])
     grid = Grid.from_config(cfg["problem"]["grid"], problem.dynamics.periodic_dims)
     value, path, _ = solve_from_config(cfg, ROOT)
     print(f"value: {value!r}")
+    # Table 1's deployed value: the same problem with a dense end, filtered on V - 0.05
+    end_cfg = app_config("solve_grid", [*overrides, "dense_end={span:0.5,n_times:101}"])
+    deployed_value = ShiftedValue(solve_from_config(end_cfg, ROOT)[0], 0.05)
+    print(f"deployed value: {deployed_value!r}")
 
     # States where the filter has work to do: near the zero level, with random nominal actions.
     rng = np.random.default_rng(0)
@@ -98,6 +111,8 @@ def main() -> None:
     discrete = SafetyFilter.from_settings(
         replace(base, lookahead_dt=0.01, fallback_candidates=21), problem.dynamics, value
     )
+    table1 = replace(base, margin=0.2, margin_band=0.01, lookahead_dt=0.01, fallback_candidates=21)
+    deployed = SafetyFilter.from_settings(table1, problem.dynamics, deployed_value)
     changed = np.mean(
         [closed(s, t, u).intervened for s, t, u in zip(states, taus, u_noms, strict=True)]
     )
@@ -127,6 +142,21 @@ def main() -> None:
         ahead, states[falls], taus[falls], u_noms[falls], max(few // 4, 50), args.rounds
     )
     print(f"the lookahead falls back on {100 * len(falls) / len(states):.0f} % of them")
+    t_dep = per_call(deployed, states, taus, u_noms, few, args.rounds)
+    dep_falls = [
+        i
+        for i, (s, t, u) in enumerate(zip(states, taus, u_noms, strict=True))
+        if deployed(s, t, u).fallback
+    ]
+    print(f"the deployed filter falls back on {100 * len(dep_falls) / len(states):.0f} % of them")
+    t_dep_fb = per_call(
+        deployed,
+        states[dep_falls],
+        taus[dep_falls],
+        u_noms[dep_falls],
+        max(few // 4, 50),
+        args.rounds,
+    )
     t_dpp = per_call(dpp, states, taus, u_noms, few, args.rounds)
     t_fresh = per_call(
         lambda s, t, u: fresh_cvxpy_filter(closed, s, t, u),
@@ -148,7 +178,7 @@ def main() -> None:
         best = min(best, time.perf_counter() - t0)
 
     print()
-    print(f"{'path':52} {'per call':>12} {'vs closed form':>15}")
+    print(f"{'path':66} {'per call':>12} {'vs closed form':>15}")
     rows = [
         ("closed form, value lookup included (target <= 50 us)", t_closed),
         ("  of which the GridValue lookup", t_lookup),
@@ -156,16 +186,24 @@ def main() -> None:
         ("  + discrete fallback (21 candidates)", t_disc),
         ("  lookahead, on the states that fall back", t_ahead_fb),
         ("  + discrete fallback, on the states that fall back", t_disc_fb),
+        ("deployed (Table 1): + margin 0.2/band 0.01, V - 0.05, dense end", t_dep),
+        ("  deployed, on the states that fall back", t_dep_fb),
         ("cvxpy DPP problem built once, OSQP", t_dpp),
         ("cvxpy problem rebuilt every call, OSQP (baseline)", t_fresh),
     ]
     for name, t in rows:
-        print(f"{name:52} {1e6 * t:9.1f} us {t / t_closed:14.1f}x")
+        print(f"{name:66} {1e6 * t:9.1f} us {t / t_closed:14.1f}x")
     print(
         f"filter_batch over {args.batch} states: {1e3 * best:.1f} ms, "
         f"{args.batch / best:,.0f} states/s (1 thread)"
     )
     print(f"rebuild-every-call baseline / closed form: {t_fresh / t_closed:.0f}x")
+    verdict = "PASS" if t_closed <= TARGET_S else "MISS"
+    print(
+        f"{verdict}: closed form {1e6 * t_closed:.1f} us per call against the "
+        f"{1e6 * TARGET_S:.0f} us target ({t_closed / TARGET_S:.2f} of it); the deployed "
+        f"configuration {1e6 * t_dep:.1f} us (no target)"
+    )
 
 
 if __name__ == "__main__":

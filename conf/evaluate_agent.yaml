@@ -24,8 +24,9 @@ defaults:
 resume: false                   # as train_agent's (unused here)
 
 evaluate:
-  actor: null            # <train_agent run dir>/actor.pt (required)
-  episodes: 30           # whole 15 s episodes
+  actor: null            # <train_agent run dir>/actor.pt (required), or a list of them (needs envs > 0)
+  episodes: 30           # whole 15 s episodes (per actor)
+  envs: 0                # 0: one env, episode after episode; N > 0: N rows per actor in lockstep (EnvBatch, one filter_batch call per step), each a chain of episodes / N episodes
   seed: 0                # start states (env) and action noise (torch)
   deterministic: false   # true: the squashed mean action; false: sampled, as in training
 

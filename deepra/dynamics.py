@@ -23,7 +23,18 @@ from torch import Tensor
 
 
 def _np_stack(xs: Sequence, dim: int = 0) -> np.ndarray:
-    return np.stack(np.broadcast_arrays(*xs), axis=dim)
+    # np.array copies same-shape arrays in one call (np.stack costs ~4 us on the filter's
+    # numpy batches of candidates); broadcast only when the shapes differ (a constant among
+    # arrays), where np.array refuses the ragged list
+    try:
+        out = np.array(xs)
+    except ValueError:
+        return np.stack(np.broadcast_arrays(*xs), axis=dim)
+    if dim == 0:
+        return out
+    if dim in (-1, out.ndim - 1):  # a transposed view: the same numbers, no copy
+        return out.T if out.ndim == 2 else out.transpose((*range(1, out.ndim), 0))
+    return np.moveaxis(out, 0, dim)
 
 
 class _Point(tuple):
@@ -120,6 +131,11 @@ class ControlAffineDynamics:
         """Control matrix, ``(..., n, m)``."""
         raise NotImplementedError
 
+    def f0_and_G(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """``(f0(x), G(x))``; a subclass may override it to share their common terms (the
+        filter's numpy RK4 over candidate actions calls it once per stage)."""
+        return self.f0(x), self.G(x)
+
     def D(self, x: Tensor) -> Tensor:
         """Disturbance matrix, ``(..., n, k)``; default: additive on every state."""
         shape = (*x.shape[:-1], self.state_dim, self.disturbance_dim)
@@ -168,14 +184,16 @@ class ControlAffineDynamics:
         return x
 
     def affine_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(f0, G, D)`` at one state ``x`` of shape ``(n,)`` as float64 numpy arrays.
+        """``(f0, G, D)`` at one state ``x`` of shape ``(n,)`` (an array or a sequence of
+        floats) as float64 numpy arrays.
 
         The fast path for per-step use (the filter): subclasses written with :func:`xp` run
         on Python floats; others fall back to torch once and stay there.
         """
         if self._scalar_ok:
             try:
-                p = _Point(float(v) for v in x)
+                # tolist: Python floats in one call (a generator of float() costs ~1 us)
+                p = _Point(x.tolist() if isinstance(x, np.ndarray) else map(float, x))
                 return (
                     np.asarray(self.f0(p), dtype=np.float64),
                     np.asarray(self.G(p), dtype=np.float64),
@@ -390,23 +408,44 @@ class CartPole(ControlAffineDynamics):
         self.M, self.m, self.l, self.g, self.gear = cart_mass, pole_mass, pole_length, gravity, gear
 
     def f0(self, x: Tensor) -> Tensor:
-        ns = xp(x)
-        th, xd, thd = x[..., 1], x[..., 2], x[..., 3]
-        s, c = ns.sin(th), ns.cos(th)
-        den = self.M + self.m * s * s
-        xdd = self.m * s * (self.l * thd * thd - self.g * c) / den
-        thdd = ((self.M + self.m) * self.g * s - self.m * self.l * thd * thd * s * c) / (
-            self.l * den
-        )
-        return ns.stack([xd, thd, xdd, thdd], dim=-1)
+        return self._f0(x, *self._trig(x))
 
     def G(self, x: Tensor) -> Tensor:
+        return self._G(*self._trig(x))
+
+    def f0_and_G(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        t = self._trig(x)  # once for both: each numpy call on a small batch costs ~0.5 us
+        return self._f0(x, *t), self._G(*t)
+
+    def _trig(self, x: Tensor) -> tuple:
+        """``(ns, k, sin, cos, den)``: what ``f0`` and ``G`` share; ``k`` holds the constants."""
         ns = xp(x)
-        th = x[..., 1]
-        s, c = ns.sin(th), ns.cos(th)
-        den = self.M + self.m * s * s
-        z = ns.zeros_like(th)
-        col = ns.stack([z, z, self.gear / den, -self.gear * c / (self.l * den)], dim=-1)
+        k = self._constants(ns is _NUMPY and x.dtype == np.float64)
+        s, c = ns.sin(x[..., 1]), ns.cos(x[..., 1])
+        return ns, k, s, c, k.M + k.m * s * s
+
+    def _constants(self, arrays: bool) -> SimpleNamespace:
+        """The model's constants, products as Python would fold them (the same numbers); as
+        0-d arrays for float64 numpy batches, where numpy takes them ~0.3 us faster per
+        operation than Python floats."""
+        key = (self.M, self.m, self.l, self.g, self.gear)
+        cache = self.__dict__.setdefault("_k_cache", {})
+        if arrays not in cache or cache[arrays][0] != key:  # built once (unless changed)
+            M, m, l, g, gear = key
+            k = dict(M=M, m=m, l=l, g=g, Mmg=(M + m) * g, ml=m * l, gear=gear, neg_gear=-gear)
+            wrap = np.array if arrays else float
+            cache[arrays] = key, SimpleNamespace(**{n: wrap(v) for n, v in k.items()})
+        return cache[arrays][1]
+
+    def _f0(self, x: Tensor, ns, k, s, c, den) -> Tensor:
+        xd, thd = x[..., 2], x[..., 3]
+        xdd = k.m * s * (k.l * thd * thd - k.g * c) / den
+        thdd = (k.Mmg * s - k.ml * thd * thd * s * c) / (k.l * den)
+        return ns.stack([xd, thd, xdd, thdd], dim=-1)
+
+    def _G(self, ns, k, s, c, den) -> Tensor:
+        z = ns.zeros_like(s)
+        col = ns.stack([z, z, k.gear / den, k.neg_gear * c / (k.l * den)], dim=-1)
         return col[..., None]
 
 

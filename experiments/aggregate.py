@@ -8,7 +8,8 @@ into ``--out`` (default: the first directory):
 
 - ``table1.csv`` / ``table1.md``: % of unsafe episodes (any step in the failure set) per
   method, mean and sample std over seeds, with the paper's number beside it, the share of
-  episodes that end in the target, the filter's intervention rate and fallbacks;
+  episodes that end in the target, the filter's intervention rate and fallbacks; under it,
+  every departure of each method's filter from the paper's, read from the runs' configs;
 - ``learned_vs_grid.csv`` / ``.md`` (when the sweep has both ``sac_racbf`` and
   ``sac_racbf_learned``): the filter on the neural value against the grid value;
 - ``figure3.png`` / ``figure3.csv``: the reward over the first 10 s of each episode per
@@ -27,7 +28,9 @@ import csv
 import math
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -141,7 +144,107 @@ def _fmt(v: float, digits: int = 3) -> str:
     return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
-def write_table1(rows: list[dict], out: Path) -> None:
+# --- the caption: where each filter departs from the paper's -------------------------------
+# The paper's filter (docs/reference.md, "The modified cartpole"): the authors' uniform 51^4
+# grid over xdot and thetadot +-10 (problem=cartpole), frozen beyond the horizon; the QP
+# argmin |u - u_nom|^2 s.t. V_t + min_d grad V . f >= -5 V, no margin, on V itself.
+PAPER_PROBLEM = "cartpole"
+PAPER_ALPHA = 5.0
+
+
+def _grid_text(problem: Mapping[str, Any]) -> str:
+    g = problem.get("grid") or {}
+    names = ["x", "theta", "xdot", "thetadot"]
+    parts = []
+    for i, (lo, hi) in enumerate(zip(g.get("lo", []), g.get("hi", []), strict=False)):
+        stretch = (g.get("stretch") or [0] * 4)[i]
+        packed = f", sinh-packed ({stretch:g}) around 0" if stretch else ""
+        if i >= 2:
+            parts.append(f"{names[i]} {lo}..{hi}{packed}")
+    shape = "x".join(str(n) for n in g.get("shape", []))
+    return f"{shape} nodes, " + ", ".join(parts)
+
+
+def departures(config: Mapping[str, Any]) -> list[str]:
+    """Every difference of this run's filter from the paper's, in words (empty: none, or no
+    filter)."""
+    if not config.get("method", {}).get("filter", False):
+        return []
+    out = []
+    problem, filt = config.get("problem", {}), config.get("filter", {})
+    value, end = config.get("value") or {}, config.get("dense_end")
+    if value.get("source", "grid") == "neural":
+        out.append(f"a neural value ({value.get('path')}) in place of the grid")
+    elif problem.get("name") != PAPER_PROBLEM:
+        out.append(
+            f"grid `{problem.get('name')}` ({_grid_text(problem)}) in place of the authors' "
+            "uniform 51^4 over xdot, thetadot +-10"
+        )
+    if end:
+        out.append(
+            f"the last {end['span']:g} s of V from a second solve with {end['n_times']} slices"
+        )
+    if value.get("delta"):
+        out.append(f"filters on V - {value['delta']:g} (paper: V)")
+    if float(filt.get("alpha", PAPER_ALPHA)) != PAPER_ALPHA:
+        out.append(f"alpha {filt['alpha']:g} (paper: 5)")
+    if filt.get("margin"):
+        band = filt.get("margin_band")
+        fade = f", faded out over 0 <= V - delta <= {band:g}" if band else ""
+        out.append(f"margin {filt['margin']:g} on the constraint{fade} (paper: 0)")
+    if filt.get("lookahead_dt"):
+        out.append(
+            f"one-step lookahead: each action checked by an RK4 step of {filt['lookahead_dt']:g} s"
+        )
+    n = filt.get("fallback_candidates")
+    out.append(
+        f"an infeasible QP takes the best of {n} actions by one RK4 step"
+        if n
+        else "an infeasible QP takes the HJ optimal (bang-bang) control"
+    )
+    return out
+
+
+def caption(configs: Mapping[str, Mapping[str, Any]], labels: Mapping[str, str]) -> str:
+    """The Table 1 caption lines: per filtered method, its departures from the paper's filter
+    (``configs``: one run config per method)."""
+    lines = [
+        "Departures of each method's filter from the paper's (read from the runs' configs; "
+        "the paper's: the authors' grid, alpha 5, no margin, no lookahead, on V; an "
+        "infeasible QP is not specified there). deepra solves the QP in closed form, the "
+        "same minimiser as a QP solver's:"
+    ]
+    for method, cfg in configs.items():
+        found = departures(cfg)
+        if found:
+            lines.append(f"- {labels.get(method, method)}: " + "; ".join(found) + ".")
+    return "\n".join(lines) + "\n"
+
+
+def method_configs(paths: list[str | os.PathLike]) -> dict[str, dict[str, Any]]:
+    """One run config per method (the ``config.yaml`` or ``.json`` beside each ``episodes.csv``), checked
+    to name the same filter for every seed of a method."""
+    import yaml
+
+    out: dict[str, dict[str, Any]] = {}
+    for p in paths:
+        p = Path(p)
+        for f in [p] if p.is_file() else sorted(p.rglob("episodes.csv")):
+            found = [
+                f.parent / n for n in ("config.yaml", "config.json") if (f.parent / n).is_file()
+            ]
+            if not found:
+                continue
+            path = found[0]
+            cfg = yaml.safe_load(path.read_text())  # JSON is YAML
+            method = cfg.get("method", {}).get("name")
+            if method in out and departures(out[method]) != departures(cfg):
+                raise ValueError(f"the {method} runs differ in their filter settings ({path})")
+            out.setdefault(method, cfg)
+    return out
+
+
+def write_table1(rows: list[dict], out: Path, notes: str = "") -> None:
     with (out / "table1.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
@@ -172,7 +275,7 @@ def write_table1(rows: list[dict], out: Path) -> None:
         )
     (out / "table1.md").write_text(
         "Table 1: % of unsafe training episodes (any step in the failure set), mean ± sample "
-        "std over seeds.\n\n" + "\n".join(lines) + "\n"
+        "std over seeds.\n\n" + "\n".join(lines) + "\n" + (f"\n{notes}" if notes else "")
     )
 
 
@@ -306,7 +409,10 @@ def aggregate(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = table1(runs, last)
-    write_table1(rows, out)
+    configs = method_configs(paths)
+    write_table1(
+        rows, out, caption({m: configs[m] for m in methods_in_order(runs) if m in configs}, LABELS)
+    )
     write_learned_vs_grid(rows, out)
     figure3(runs, out, window)
     figure4(runs, out, window)

@@ -32,10 +32,16 @@ def _shift(value: dict | None) -> str:
     return f"{float(value['delta']):g}"
 
 
+def _actor_label(actor: str | list[str]) -> str:
+    if isinstance(actor, list):  # a lockstep evaluation of several actors
+        return f"{len(actor)} actors"
+    return Path(actor).parent.name
+
+
 def row(summary: dict, label: str | None = None) -> tuple:
     f, end = summary["filter"], summary.get("dense_end")
     return (
-        label or Path(summary["actor"]).parent.name,
+        label or _actor_label(summary["actor"]),
         str(summary["problem"]),
         f"{end['span']:g} s x {end['n_times']}" if end else "-",
         str(f.get("lookahead_dt") or "off"),

@@ -402,3 +402,28 @@ def test_affine_terms_falls_back_for_torch_only_dynamics():
     f0, G, _ = dyn.affine_terms(np.array([0.0, 0.5]))
     np.testing.assert_allclose(f0, [math.sin(0.5), 0.0])
     np.testing.assert_allclose(G, [[0.0], [1.0]])
+
+
+def test_f0_and_G_are_f0_and_G_on_every_kind_of_state():
+    # CartPole shares its sines between the two (the filter's numpy RK4 over candidates),
+    # with 0-d array constants on float64 numpy batches: the same numbers on every path
+    rng = np.random.default_rng(4)
+    for dyn in (CartPole(pole_length=0.7, gear=3.0), DoubleIntegrator(disturbance=0.2)):
+        xs = rng.uniform(-4, 4, (9, dyn.state_dim))
+        for x in (xs, xs.astype(np.float32), torch.tensor(xs)):
+            f0, G = dyn.f0_and_G(x)
+            assert (f0 == dyn.f0(x)).all() and (G == dyn.G(x)).all()
+            assert f0.dtype == x.dtype and G.shape == (9, dyn.state_dim, 1)
+        np.testing.assert_array_equal(dyn.f0(xs), dyn.f0(torch.tensor(xs)).numpy())
+        f0, G, _ = dyn.affine_terms(xs[0])
+        np.testing.assert_array_equal(f0, dyn.f0(xs)[0])
+        np.testing.assert_array_equal(G, dyn.G(xs)[0])
+
+
+def test_numpy_stacks_broadcast_a_constant_among_arrays():
+    from deepra.dynamics import _np_stack
+
+    a = np.arange(6.0).reshape(3, 2)
+    np.testing.assert_array_equal(_np_stack([a[:, 0], a[:, 1]], dim=-1), a)
+    np.testing.assert_array_equal(_np_stack([a, 2 * a], dim=1), np.stack([a, 2 * a], 1))
+    np.testing.assert_array_equal(_np_stack([a[:, 0], 1.0], dim=-1)[:, 1], np.ones(3))

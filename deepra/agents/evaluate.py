@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -154,4 +154,122 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
         "interventions_per_episode": mean("interventions"),
         "fallbacks_per_episode": mean("fallbacks"),
         "min_value": float(np.nanmin([r["min_value"] for r in rows])),
+    }
+
+
+# --- many episodes in lockstep ----------------------------------------------------------------
+BATCH_COLUMNS = ["actor", "chain", *EPISODE_COLUMNS]
+
+
+def evaluate_batch(
+    cfg: Mapping[str, Any],
+    actor_paths: Sequence[str | os.PathLike],
+    episodes: int,
+    envs: int,
+    seed: int = 0,
+    deterministic: bool = False,
+    base_dir: str | os.PathLike | None = None,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """:func:`evaluate` for many episodes at once: each actor drives ``envs`` rows of an
+    :class:`~deepra.envs.batch.EnvBatch` for ``episodes / envs`` consecutive episodes, all
+    rows behind one ``filter_batch`` call per step.
+
+    A row's consecutive episodes are a chain: with ``env.no_reset`` each starts where the last
+    one ended (the hands-off setting of SAC-RACBF-noreset), otherwise from a fresh start in
+    the env's start box. One dict per episode: :data:`BATCH_COLUMNS`, ``dist_<state>`` and
+    the start state ``start_<state>`` (to replay an episode in the env)."""
+    from tqdm.auto import tqdm
+
+    from deepra.envs.batch import EnvBatch
+
+    if not actor_paths:
+        raise ValueError("evaluate_batch needs at least one actor file")
+    episodes, envs = int(episodes), int(envs)
+    if envs < 1 or episodes < envs or episodes % envs:
+        raise ValueError(
+            f"episodes ({episodes}) must be a positive multiple of envs per actor ({envs})"
+        )
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    problem = problem_from_config(cfg["problem"])
+    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
+    space = env.action_space
+    obs_dim, act_dim = env.observation_space.shape[0], space.shape[0]
+    actors = [load_actor(p, obs_dim, act_dim, space.low, space.high) for p in actor_paths]
+    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
+    if env.disturbance == "adversarial" and filt is None:
+        attach_adversary(env, None)  # the env's own error: no value to attack
+    batch = EnvBatch(env, len(actors) * envs, seed)
+    target = problem.target if isinstance(problem.target, Box) else None
+    names = problem.dynamics.state_names
+    labels = [
+        Path(p).parent.name if Path(p).name == "actor.pt" else Path(p).stem for p in actor_paths
+    ]
+    torch.manual_seed(int(seed))
+    rows: list[dict[str, Any]] = []
+    n_rounds = episodes // envs
+    bar = tqdm(total=n_rounds * env.episode_steps, disable=not progress, desc="lockstep steps")
+    for ep in range(n_rounds):
+        kinds = batch.reset()
+        n, starts = batch.n, batch.z
+        unsafe_steps = np.zeros(n, dtype=np.int64)
+        ret, interventions, fallbacks = np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64)
+        min_value = np.full(n, math.inf)
+        obs = batch.observation()
+        for _ in range(env.episode_steps):
+            with torch.no_grad():
+                o = torch.as_tensor(obs).view(len(actors), envs, obs_dim)
+                u = torch.cat([a.sample(o[i], deterministic)[0] for i, a in enumerate(actors)])
+            u = u.to(torch.float64)
+            z, tau, grad = torch.as_tensor(batch.z), batch.time_to_go, None
+            if filt is not None:
+                out = filt.filter_batch(z, tau, u)
+                u = out.action
+                interventions += out.intervened.numpy()
+                fallbacks += out.fallback.numpy()
+                min_value = np.minimum(min_value, out.value.numpy())
+                if env.disturbance == "adversarial":  # the worst case against the filter's V
+                    t = -min(tau, filt.value_fn.horizon)
+                    grad = filt.value_fn.evaluate(z, t).grad.numpy()
+            res = batch.step(u.numpy(), grad)
+            ret += res.reward
+            unsafe_steps += res.unsafe
+            obs = batch.observation()
+            bar.update()
+        for i in range(n):
+            row = {
+                "actor": labels[i // envs],
+                "chain": i,
+                "episode": ep,
+                "unsafe": int(unsafe_steps[i] > 0),
+                "unsafe_steps": int(unsafe_steps[i]),
+                "in_target_final": int(res.in_target[i]),
+                "reward_first_10s": float(batch.reward_10s[i]),
+                "return": float(ret[i]),
+                "interventions": int(interventions[i]),
+                "fallbacks": int(fallbacks[i]),
+                "min_value": float(min_value[i]) if math.isfinite(min_value[i]) else math.nan,
+                "start": kinds[i],
+            }
+            row.update(final_distances(target, names, res.z[i]))
+            row.update({f"start_{k}": float(v) for k, v in zip(names, starts[i], strict=True)})
+            rows.append(row)
+    bar.close()
+    return rows
+
+
+def rate_bounds(rows: list[dict[str, Any]], confidence: float = 0.95) -> dict[str, float]:
+    """Unsafe and missed (not in the target at the deadline) counts, rates and their
+    one-sided Clopper-Pearson upper bounds (:mod:`deepra.stats`), in %."""
+    from deepra.stats import clopper_pearson_upper
+
+    n = len(rows)
+    unsafe = sum(int(r["unsafe"]) for r in rows)
+    missed = sum(1 - int(r["in_target_final"]) for r in rows)
+    return {
+        "unsafe_episodes": unsafe,
+        "missed_episodes": missed,
+        "pct_unsafe_upper95": 100.0 * clopper_pearson_upper(unsafe, n, confidence),
+        "pct_missed": 100.0 * missed / n,
+        "pct_missed_upper95": 100.0 * clopper_pearson_upper(missed, n, confidence),
     }

@@ -1,14 +1,17 @@
 """dm_control's ``tolerance`` reward shaping and the cartpole swing-up reward, in plain floats.
 
 Our own implementation of the semantics documented in ``dm_control.utils.rewards``
-(checked against it in the tests). Scalars and ``math`` only: the env calls this every
-step, and NumPy's per-call overhead would dominate the cost of a cartpole step.
+(checked against it in the tests). Scalars and ``math`` for the env, which calls it every
+step (NumPy's per-call overhead would dominate a cartpole step), and
+:func:`swingup_reward_batch` on arrays for :class:`~deepra.envs.batch.EnvBatch`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+
+import numpy as np
 
 SIGMOIDS = ("gaussian", "linear", "quadratic")
 
@@ -80,4 +83,21 @@ def swingup_reward(x: float, cos_theta: float, thetadot: float, u: float) -> flo
     centered = (1.0 + _centered(x)) / 2.0
     small_control = (4.0 + _small_control(u)) / 5.0
     small_velocity = (1.0 + _small_velocity(thetadot)) / 2.0
+    return upright * centered * small_control * small_velocity
+
+
+# The three shapes of the swing-up reward in closed form, for arrays (EnvBatch): bounds
+# (0, 0), so the distance outside is |x|; gaussian exp(ln(v) (d / margin)^2) with v = 0.1,
+# quadratic 1 - (d / margin)^2 clipped at 0.
+_LN_TENTH = math.log(0.1)
+
+
+def swingup_reward_batch(
+    x: np.ndarray, cos_theta: np.ndarray, thetadot: np.ndarray, u: np.ndarray
+) -> np.ndarray:
+    """:func:`swingup_reward` elementwise over arrays (float64)."""
+    upright = (cos_theta + 1.0) / 2.0
+    centered = (1.0 + np.exp(_LN_TENTH / 4.0 * x * x)) / 2.0
+    small_control = (4.0 + np.maximum(1.0 - u * u, 0.0)) / 5.0
+    small_velocity = (1.0 + np.exp(_LN_TENTH / 25.0 * thetadot * thetadot)) / 2.0
     return upright * centered * small_control * small_velocity

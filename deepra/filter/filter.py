@@ -26,8 +26,8 @@ from torch import Tensor
 
 from deepra.dynamics import ControlAffineDynamics
 from deepra.filter.constraint import constraint_terms, margin_at
-from deepra.filter.fallback import discrete_best, optimal_control
-from deepra.filter.lookahead import lookahead
+from deepra.filter.fallback import discrete_best, discrete_best_one, optimal_control
+from deepra.filter.lookahead import lookahead, lookahead_one
 from deepra.filter.onestep import OneStepCheck, takes_numpy_batches
 from deepra.filter.qp import (
     CvxpyBoxQP,
@@ -148,6 +148,7 @@ class SafetyFilter:
         self.horizon = float(value_fn.horizon)
         cd, rd = dynamics.disturbance_box(dynamics.d_lo)
         self._cd, self._rd = cd.numpy().astype(np.float64), rd.numpy().astype(np.float64)
+        self._cd_list, self._rd_list = self._cd.tolist(), self._rd.tolist()
         # The default D (the identity: additive on every state) needs no product per step.
         self._additive_d = type(dynamics).D is ControlAffineDynamics.D and (
             dynamics.disturbance_dim == dynamics.state_dim
@@ -180,10 +181,11 @@ class SafetyFilter:
         u = np.asarray(u_nom, dtype=np.float64)
         if u.shape != (m,):
             raise ValueError(f"nominal action must have shape ({m},), got {u.shape}")
-        # One sum tells finite inputs apart cheaply; the full check only runs when it fails.
-        if not math.isfinite(float(x_a.sum())) and not np.isfinite(x_a).all():
+        # One sum of Python floats tells finite inputs apart cheaply (numpy's costs ~1 us);
+        # the full check only runs when it fails (a sum of finite numbers may overflow).
+        if not math.isfinite(sum(x_a.tolist())) and not np.isfinite(x_a).all():
             raise ValueError(f"state is not finite: {x_a.tolist()}")
-        if not math.isfinite(float(u.sum())) and not np.isfinite(u).all():
+        if not math.isfinite(sum(u.tolist())) and not np.isfinite(u).all():
             raise ValueError(f"nominal action is not finite: {u.tolist()}")
         if isinstance(tau, int | float):
             tau_f = float(tau)
@@ -204,20 +206,39 @@ class SafetyFilter:
 
     def _constraint(
         self, x: np.ndarray, tau: float
-    ) -> tuple[float, np.ndarray, float, np.ndarray, float]:
-        """``(V, a, b, grad V, alpha(V))`` at one state, in numpy floats."""
+    ) -> tuple[float, np.ndarray, float, np.ndarray, float, tuple | None]:
+        """``(V, a, b, grad V, alpha(V), (f0, G, D))`` at one state, in numpy floats."""
         horizon = self.horizon
         v, vt, p = self.value_fn.evaluate_one(x, -min(tau, horizon))
         if tau > horizon:  # the filter's own rule, not left to the value function
             vt = 0.0
-        if not math.isfinite(float(p.sum())):
-            return v, np.full(self.dynamics.control_dim, math.nan), math.nan, p, math.nan
-        f0, G, D = self.dynamics.affine_terms(x)
+        p_list = p.tolist()
+        if not math.isfinite(sum(p_list)):
+            nan = math.nan
+            return v, np.full(self.dynamics.control_dim, nan), nan, p, nan, None
+        terms = f0, G, D = self.dynamics.affine_terms(x)
         if not (math.isfinite(v) and math.isfinite(vt)):
-            return v, p @ G, math.nan, p, math.nan  # the fallback still uses grad V
+            return v, p @ G, math.nan, p, math.nan, terms  # the fallback still uses grad V
         alpha_v = float(self.alpha(v))
+        if G.shape[1] == 1:  # one input: plain floats, as numpy costs ~1 us a call here
+            a1, b = self._one_input_terms(vt, p_list, terms, alpha_v)
+            return v, np.array([a1]), b, p, alpha_v, terms
         a, b = constraint_terms(vt, p, f0, G, D, self._cd, self._rd, alpha_v, self._additive_d)
-        return v, a, float(b), p, alpha_v
+        return v, a, float(b), p, alpha_v, terms
+
+    def _one_input_terms(
+        self, vt: float, p: list[float], terms: tuple, alpha_v: float
+    ) -> tuple[float, float]:
+        """:func:`constraint_terms` for one input, in Python floats: ``(a, b)``."""
+        f0, G, D = terms
+        s = p if self._additive_d else (np.array(p) @ D).tolist()
+        a = pf = worst_d = 0.0
+        for pi, fi, (gi,) in zip(p, f0.tolist(), G.tolist(), strict=True):
+            a += pi * gi
+            pf += pi * fi
+        for si, ci, ri in zip(s, self._cd_list, self._rd_list, strict=True):
+            worst_d += si * ci - abs(si) * ri
+        return a, -alpha_v - vt - pf - worst_d
 
     # --- one call ---------------------------------------------------------------------------
     @classmethod
@@ -231,11 +252,11 @@ class SafetyFilter:
         """Filter ``u_nom`` at state ``x`` with time-to-go ``tau``; never raises on numerics."""
         x_a, tau_f, u_nom = self._check(x, tau, u_nom)
         try:
-            v, a, b, grad, alpha_v = self._constraint(x_a, tau_f)
+            v, a, b, grad, alpha_v, terms = self._constraint(x_a, tau_f)
         except Exception as e:  # a value function failing must not stop training either
             nan = np.full(self.dynamics.control_dim, math.nan)
             return self._fallback(u_nom, math.nan, nan, math.nan, f"value error: {e}", 0.0)
-        if not (math.isfinite(v) and math.isfinite(b) and math.isfinite(float(a.sum()))):
+        if not (math.isfinite(v) and math.isfinite(b) and math.isfinite(sum(a.tolist()))):
             return self._fallback(u_nom, v, a, b, "non-finite value, gradient or dynamics", 0.0)
         extra = margin_at(v, self.margin, self.margin_band)
         start = time.perf_counter()
@@ -247,32 +268,27 @@ class SafetyFilter:
         if not sol.ok and self.fallback_candidates is None:
             return self._fallback(u_nom, v, a, b, sol.status, elapsed)
         u, reason = sol.u, None if sol.ok else f"QP {sol.status}"
-        if self._check_step is not None:  # the one-step check, on a batch of one
-            rows = (x_a[None], np.array([tau_f]), grad[None])
-            u_opt = box_argmax(a, self.lo, self.hi)[None]  # optimal_control; a is finite
-            need = self._check_step.need(np.array([v]), alpha_v, extra)
+        if self._check_step is not None:  # the one-step check; terms: every step's first stage
+            one = self._check_step.at(x_a, tau_f, grad, terms)
+            # optimal_control (a is finite); for one input in floats (numpy costs ~3 us here)
+            u_opt = (
+                np.array([self._vertex(float(a[0]))])
+                if a.size == 1
+                else box_argmax(a, self.lo, self.hi)
+            )
+            need = self._check_step.need(v, alpha_v, extra)
             if sol.ok:
-                act, ok = lookahead(
-                    self._check_step, *rows, u[None], u_opt, need, self.LOOKAHEAD_CANDIDATES
-                )
-                u = act[0]
-                if not ok[0]:
+                u, ok = lookahead_one(one, u, u_opt, need, self.LOOKAHEAD_CANDIDATES)
+                if not ok:
                     reason = "lookahead: no candidate passes the one-step check"
             if reason is not None and self.fallback_candidates is not None:
-                act, ok = discrete_best(
-                    self._check_step,
-                    *rows,
-                    u_nom[None],
-                    u_opt,
-                    need,
-                    self.lo,
-                    self.hi,
-                    self.fallback_candidates,
+                u, ok = discrete_best_one(
+                    one, u_nom, u_opt, need, self.lo, self.hi, self.fallback_candidates
                 )
-                u = act[0]
-                reason += "; best one-step action" + (" (passes)" if ok[0] else "")
+                reason += "; best one-step action" + (" (passes)" if ok else "")
         if u.size == 1:
-            change, slack = abs(float(u[0]) - float(u_nom[0])), float(a[0]) * float(u[0]) - b
+            u0, a0 = float(u[0]), float(a[0])
+            change, slack = abs(u0 - float(u_nom[0])), a0 * u0 - b
         else:
             change, slack = float(np.max(np.abs(u - u_nom))), float(a @ u - b)
         return FilterResult(
@@ -293,16 +309,28 @@ class SafetyFilter:
             return QPSolution(u, "infeasible" if u is None else "optimal")
         return solve_box_halfspace(u_nom, a, b, self.lo, self.hi)
 
+    def _vertex(self, a0: float) -> float:
+        """:func:`box_argmax` for one input in floats (NaN compares false: the box centre)."""
+        lo, hi = self._lo1, self._hi1
+        return hi if a0 > 0 else lo if a0 < 0 else (lo + hi) / 2
+
     def _fallback(
         self, u_nom: np.ndarray, v: float, a: np.ndarray, b: float, reason: str, elapsed: float
     ) -> FilterResult:
         """The HJ optimal control (:func:`optimal_control`), as a :class:`FilterResult`."""
-        u = optimal_control(a, self.lo, self.hi)
-        finite = bool(np.isfinite(a).all())
-        slack = float(a @ u - b) if finite and math.isfinite(b) else math.nan
+        if a.size == 1:  # one input, in plain floats
+            a0 = float(a[0])
+            u0 = self._vertex(a0)
+            u, change = np.array([u0]), abs(u0 - float(u_nom[0]))
+            slack = a0 * u0 - b if math.isfinite(a0) and math.isfinite(b) else math.nan
+        else:
+            u = optimal_control(a, self.lo, self.hi)
+            change = float(np.max(np.abs(u - u_nom)))
+            finite = bool(np.isfinite(a).all())
+            slack = float(a @ u - b) if finite and math.isfinite(b) else math.nan
         return FilterResult(
             action=u,
-            intervened=bool(np.max(np.abs(u - u_nom)) > 1e-9),
+            intervened=change > 1e-9,
             value=v,
             margin=slack,
             fallback=True,

@@ -95,6 +95,9 @@ class OneStepCheck:
         self.cd, self.rd, self.additive_d = cd, rd, additive_d
         self.numpy_batches = numpy_batches
         self.periodic = tuple(dynamics.periodic_dims)
+        # rk4's constants as 0-d arrays for OneState._steps_one_input
+        consts = (0.5 * dt, dt, dt / 6, 2.0, math.pi, 2 * math.pi)
+        self.rk4_constants = tuple(np.array(v) for v in consts)
 
     def need(self, v: A, alpha_v: A, extra) -> A:
         return v + self.dt * (-alpha_v + extra)
@@ -117,9 +120,10 @@ class OneStepCheck:
             return -(tau - self.dt).clamp(min=0.0, max=self.horizon)
         return -min(max(tau - self.dt, 0.0), self.horizon)
 
-    def at(self, x: np.ndarray, tau, p: np.ndarray) -> OneState:
-        """The per-step path's view of one numpy state ``x (n,)`` (``p``: its ``grad V``)."""
-        return OneState(self, x, float(tau), p)
+    def at(self, x: np.ndarray, tau, p: np.ndarray, terms: tuple | None = None) -> OneState:
+        """The per-step path's view of one numpy state ``x (n,)`` (``p``: its ``grad V``;
+        ``terms``: its ``dynamics.affine_terms`` if already known)."""
+        return OneState(self, x, float(tau), p, terms)
 
     def _batch(self, x: Tensor, tau: Tensor, p: Tensor, cand: Tensor) -> Tensor:
         dyn = self.dynamics
@@ -143,18 +147,25 @@ class OneState:
     """One state's terms shared by all its candidate actions (the per-step path, numpy): its
     ``(f0, G, D)``, the disturbance worst for its ``grad V`` and the time after the step."""
 
-    __slots__ = ("check", "x", "at_x", "d", "t1")
+    __slots__ = ("check", "x", "at_x", "d", "t1", "floats")
 
-    def __init__(self, check: OneStepCheck, x: np.ndarray, tau: float, p: np.ndarray) -> None:
+    def __init__(
+        self, check: OneStepCheck, x: np.ndarray, tau: float, p: np.ndarray, terms=None
+    ) -> None:
         self.check, self.x = check, x
-        self.at_x = at_x = check.dynamics.affine_terms(x)  # every candidate's first RK4 stage
+        # every candidate's first RK4 stage
+        self.at_x = at_x = check.dynamics.affine_terms(x) if terms is None else terms
         s = disturbance_switch(p, at_x[2], check.additive_d)
         self.d = worst_disturbance(s, check.cd, check.rd)
         self.t1 = check.next_time(tau)
+        # one input and an additive d: the RK4 step in plain floats (numpy ~1 us a call here)
+        self.floats = check.additive_d and at_x[1].shape[1] == 1
 
     def step(self, c: np.ndarray) -> np.ndarray:
         """The RK4 step under one action ``c (m,)``."""
         check, d = self.check, self.d
+        if self.floats:
+            return np.array(self._step_floats(float(c[0])))
         aff, add = check.dynamics.affine_terms, check.additive_d
         return rk4(
             lambda z: affine_field(aff(z), c, d, add),
@@ -164,6 +175,56 @@ class OneState:
             k1=affine_field(self.at_x, c, d, add),
         )
 
+    def _step_floats(self, c: float) -> list[float]:
+        """:meth:`step` for one input and an additive ``d``: :func:`rk4` in Python floats,
+        operation for operation (the same numbers)."""
+        aff, dt, d = self.check.dynamics.affine_terms, self.check.dt, self.d.tolist()
+
+        def field(terms: tuple) -> list[float]:
+            f0, G, _ = terms
+            return [f + g * c + e for f, (g,), e in zip(f0.tolist(), G.tolist(), d, strict=True)]
+
+        x, h = self.x.tolist(), 0.5 * dt
+        k1 = field(self.at_x)
+        k2 = field(aff([xi + h * k for xi, k in zip(x, k1, strict=True)]))
+        k3 = field(aff([xi + h * k for xi, k in zip(x, k2, strict=True)]))
+        k4 = field(aff([xi + dt * k for xi, k in zip(x, k3, strict=True)]))
+        w = dt / 6
+        x1 = [
+            xi + w * (a + 2 * b + 2 * e + f)
+            for xi, a, b, e, f in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        for i in self.check.periodic:
+            x1[i] = (x1[i] + math.pi) % (2 * math.pi) - math.pi
+        return x1
+
+    def _steps_one_input(self, cand: np.ndarray) -> np.ndarray:
+        """The RK4 steps under ``cand (K, 1)`` for one input and an additive ``d``: numpy ops
+        on ``(K, n)`` arrays, ``f0`` and ``G`` once per stage for all candidates. It is
+        :func:`rk4` operation for operation (the same numbers): ``G u`` is ``G[..., 0] * u``,
+        a product of one term, and the constants are 0-d arrays, which numpy takes ~0.3 us
+        faster per operation than Python floats."""
+        f0_and_G, d, (h, dt, w, two, pi, tau) = (
+            self.check.dynamics.f0_and_G,
+            self.d,
+            self.check.rk4_constants,
+        )
+        x = self.x
+
+        def field(z: np.ndarray) -> np.ndarray:
+            f, g = f0_and_G(z)
+            return f + g[..., 0] * cand + d
+
+        f0, G, _ = self.at_x
+        k1 = f0 + G[:, 0] * cand + d
+        k2 = field(x + h * k1)
+        k3 = field(x + h * k2)
+        k4 = field(x + dt * k3)
+        x1 = x + w * (k1 + two * k2 + two * k3 + k4)
+        for i in self.check.periodic:
+            x1[:, i] = (x1[:, i] + pi) % tau - pi
+        return x1
+
     def value(self, c: np.ndarray) -> float:
         """``V(x', t + dt)`` after the step under one action ``c (m,)``."""
         return self.check.value_fn.evaluate_one(self.step(c), self.t1)[0]
@@ -172,6 +233,8 @@ class OneState:
         """``(K,)`` values after the steps under ``cand (K, m)``; with ``stop_at``, up to the
         first that reaches it (the rest NaN)."""
         check = self.check
+        if stop_at is None and check.numpy_batches and self.floats:  # one input, additive d
+            return check.value_fn.values_at(self._steps_one_input(cand), self.t1)
         if stop_at is None and check.numpy_batches:  # every candidate in one numpy pass
             dyn, d, add = check.dynamics, self.d, check.additive_d
 

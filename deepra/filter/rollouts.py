@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from deepra.envs.batch import EnvBatch
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.filter.filter import SafetyFilter
 from deepra.problem import ReachAvoidProblem
@@ -166,8 +167,9 @@ def run_rollouts(
 ) -> RolloutStats:
     """Roll every start out for ``duration`` seconds (the time-to-go at the start).
 
-    ``disturbance`` (deepra/envs/disturbance.py) acts in every env, each seeded from
-    ``seed`` and its index; ``adversarial`` is the worst case for the filter's own value."""
+    ``disturbance`` (deepra/envs/disturbance.py) acts in every rollout, drawn from one
+    generator seeded by ``seed``; ``adversarial`` is the worst case for the filter's own
+    value. The rollouts step in lockstep in an :class:`~deepra.envs.batch.EnvBatch`."""
     import time
 
     start_time = time.perf_counter()
@@ -177,25 +179,19 @@ def run_rollouts(
     steps = int(round(duration / env0.dt))
     if abs(steps * env0.dt - duration) > 1e-9:
         raise ValueError(f"duration {duration} is not a whole number of {env0.dt} s steps")
-    envs = [
-        CartpoleSwingupEnv(
-            env_config, problem=problem, episode_steps=steps, disturbance=disturbance
-        )
-        for _ in starts
-    ]
-    grads = np.zeros((len(envs), problem.dynamics.state_dim))  # this step's grad V, per env
-    for i, (env, z) in enumerate(zip(envs, starts, strict=True)):
-        env.reset(seed=int(seed) * 1_000_003 + i, options={"state": z})
-        env.set_adversary(lambda x, tau, i=i: grads[i])
-    n = len(envs)
+    env = CartpoleSwingupEnv(
+        env_config, problem=problem, episode_steps=steps, disturbance=disturbance
+    )
+    batch = EnvBatch(env, len(starts), seed=int(seed))  # all rollouts in lockstep
+    batch.reset(states=np.asarray(starts, dtype=np.float64))
+    n = batch.n
     failed = np.zeros(n, dtype=bool)
     interventions = fallbacks = 0
     min_value = math.inf
-    z = np.stack([env.state for env in envs])
-    info: list[dict] = []
+    z = batch.z
     prev: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # (V, rate, changed)
     errors: list[np.ndarray] = []
-    dt = envs[0].dt
+    dt = env.dt
     bar = tqdm(
         range(steps),
         desc=f"{policy_name}{'' if filtered else ' (unfiltered)'}",
@@ -203,7 +199,7 @@ def run_rollouts(
         leave=False,
     )
     for k in bar:
-        tau = envs[0].time_to_go
+        tau = batch.time_to_go
         u_nom = policy(z, k)
         out = safety_filter.filter_batch(torch.as_tensor(z), tau, torch.as_tensor(u_nom))
         min_value = min(min_value, float(out.value.min()))
@@ -216,17 +212,15 @@ def run_rollouts(
             interventions += int(out.intervened.sum())
             fallbacks += int(out.fallback.sum())
         else:
-            u = u_nom
+            u = np.asarray(u_nom, dtype=np.float64)
+        grad = None
         if disturbance == "adversarial":  # the worst case against the filter's value
             t = -min(tau, safety_filter.value_fn.horizon)
-            grads[:] = safety_filter.value_fn.evaluate(torch.as_tensor(z), t).grad.numpy()
-        info = []
-        for i, env in enumerate(envs):
-            _, _, _, _, inf = env.step(u[i])
-            info.append(inf)
-            failed[i] |= inf["unsafe"]
-        z = np.stack([inf["z"] for inf in info])
-    missed = np.array([not inf["in_target"] for inf in info])
+            grad = safety_filter.value_fn.evaluate(torch.as_tensor(z), t).grad.numpy()
+        res = batch.step(u.reshape(n, -1), grad)
+        failed |= res.unsafe
+        z = res.z
+    missed = ~res.in_target
     return RolloutStats(
         policy=policy_name,
         filtered=filtered,

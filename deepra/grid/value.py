@@ -14,9 +14,10 @@ is returned with ``dV/dt = 0``; for ``t > 0`` the value at ``t = 0`` with ``dV/d
 from __future__ import annotations
 
 import bisect
+import functools
 import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -211,45 +212,125 @@ def splice_end(value: GridValue, end: GridValue) -> GridValue:
     )
 
 
-class _OneState:
-    """Precomputed tables for :meth:`GridValue.evaluate_one` (about 20 us per call).
+@functools.lru_cache(maxsize=8)
+def _multilinear(k: int) -> Callable[[list[float], list[float]], tuple[float, tuple[float, ...]]]:
+    """``interp(c, f) -> (value, derivatives)`` of the ``k``-linear interpolant of the ``2^k``
+    corner values ``c`` (the last axis fastest) at fractions ``f`` (the last axis first), with
+    its derivative along each axis per unit fraction, in the order of ``f``.
 
-    The 2^n corners of the cell are gathered with one fancy index per time slice, and value
-    and gradient come from one small matrix product: row 0 of ``W`` holds the multilinear
-    weights, row ``i + 1`` their derivative along axis ``i``.
+    Straight-line float arithmetic, generated once per ``k``: a corner loop costs ~300 ns per
+    list comprehension and numpy ~1 us per call on 32 numbers, against ~30 ns per float
+    operation here. Each axis is reduced by ``lo + f (hi - lo)``; its derivative is the
+    difference ``hi - lo`` reduced over the axes still left.
+    """
+    lines, count = [], itertools.count()
+
+    def emit(expr: str) -> str:
+        name = f"t{next(count)}"
+        lines.append(f"{name} = {expr}")
+        return name
+
+    def reduce(names: list[str], fracs: list[str]) -> str:
+        for f in fracs:
+            names = [
+                emit(f"{a} + {f} * ({b} - {a})")
+                for a, b in zip(names[::2], names[1::2], strict=True)
+            ]
+        return names[0]
+
+    names, fracs, derivs = [f"c{i}" for i in range(2**k)], [f"f{j}" for j in range(k)], []
+    for j, f in enumerate(fracs):
+        diff = [emit(f"{b} - {a}") for a, b in zip(names[::2], names[1::2], strict=True)]
+        derivs.append(reduce(diff, fracs[j + 1 :]))
+        names = [emit(f"{a} + {f} * {d}") for a, d in zip(names[::2], diff, strict=True)]
+    body = "\n    ".join(
+        [f"{', '.join(fracs)}, = f", f"{', '.join(f'c{i}' for i in range(2**k))}, = c", *lines]
+    )
+    src = f"def interp(c, f):\n    {body}\n    return {names[0]}, ({', '.join(derivs)},)\n"
+    scope: dict[str, Any] = {}
+    exec(compile(src, f"<multilinear {k}>", "exec"), scope)  # our own source, from the loop above
+    return scope["interp"]
+
+
+class _OneState:
+    """Precomputed tables for :meth:`GridValue.evaluate_one` (a few us per call).
+
+    The ``2^(n+1)`` corners of the cell in space and time come from one ``take`` on the flat
+    table (their offsets precomputed per pattern of periodic axes that close the circle),
+    and value, ``dV/dt`` and ``grad V`` from one pass of :func:`_multilinear` with time as
+    the slowest axis: the batched path's ``(1 - wt) v_lo + wt v_hi`` and ``(v_hi - v_lo) /
+    dt``, reduced in another order (the same numbers to rounding).
     """
 
     def __init__(self, gv: GridValue) -> None:
         n = gv.state_dim
         self.axes = gv.grid.axes
         vals = gv.values.detach()
-        self.flat = vals.reshape(vals.shape[0], -1).cpu().numpy()
+        flat = vals.reshape(vals.shape[0], -1).cpu().numpy()  # a view, not a copy
+        self.flat1, self.per_slice = flat.reshape(-1), flat.shape[1]
         self.times = gv.times.tolist()
         self.strides = gv._strides
-        bits = np.array(gv._corners, dtype=bool)  # (2^n, n)
+        bits = np.array(gv._corners, dtype=bool)  # (2^n, n), the last axis fastest
         self.bits = bits
         self.offsets = bits.astype(np.int64) @ np.array(self.strides, dtype=np.int64)
-        # W[c, r] = prod_i q[IDX[c, r, i]] with q = [1-f_0, f_0, ..., 1-f_{n-1}, f_{n-1}, -1, 1]:
-        # row r = 0 takes (1-f_i or f_i) on every axis, row r = i + 1 swaps axis i's factor
-        # for the derivative of the linear hat (-1 or +1). One gather and one product.
-        idx = 2 * np.arange(n)[None, None, :] + bits[:, None, :].astype(np.int64)
-        idx = np.repeat(idx, n + 1, axis=1)
-        for i in range(n):
-            idx[:, i + 1, i] = 2 * n + bits[:, i].astype(np.int64)
-        self.weight_idx = idx
-        self.params = [
+        # offsets of both time slices' corners by (wrapping axes as a bit mask, k1 - k)
+        periodic = [i for i, a in enumerate(self.axes) if a.periodic]
+        self.wrap_bit = {i: 1 << j for j, i in enumerate(periodic)}
+        self.corner_offsets: dict[tuple[int, int], np.ndarray] = {}
+        for mask in range(1 << len(periodic)):
+            spatial = self.offsets.copy()
+            for i, bit in self.wrap_bit.items():
+                if mask & bit:  # the cell that closes the circle: its upper node is node 0
+                    spatial -= bits[:, i] * (self.axes[i].n * self.strides[i])
+            for dk in (0, 1):
+                both = np.concatenate([spatial, spatial + dk * self.per_slice])
+                self.corner_offsets[mask, dk] = both
+        self.interp = _multilinear(n + 1)
+        # the same as arrays over the axes for values()
+        axes = self.axes
+        self.lo, self.hi = np.array([a.lo for a in axes]), np.array([a.hi for a in axes])
+        self.periodic = np.array(periodic, dtype=np.int64)
+        # the periodic columns for values(): a slice when adjacent (a view, not a fancy index)
+        self.per_cols: slice | np.ndarray | None = None
+        if periodic:
+            adjacent = periodic == list(range(periodic[0], periodic[-1] + 1))
+            self.per_cols = slice(periodic[0], periodic[-1] + 1) if adjacent else self.periodic
+            self.per_lo, per_hi = self.lo[self.per_cols], self.hi[self.per_cols]
+            self.per_period = per_hi - self.per_lo
+            self.per_nodes = np.array([axes[i].n for i in periodic])
+            self.per_last = self.per_nodes - 1
+        self.wrap_bits = np.array([self.wrap_bit[i] for i in periodic], dtype=np.int64)
+        self.stretched = np.array([a.stretch > 0 for a in axes])
+        self.beta = np.array([a.stretch or 1.0 for a in axes])
+        self.xi0 = np.array([a.xi0 for a in axes])
+        self.scale = np.array([a.scale if a.stretch else 1.0 for a in axes])
+        self.centre = np.array([a.centre if a.stretch else a.lo for a in axes])
+        self.h = np.array([a.spacing for a in axes])
+        self.nodes = np.array([a.n for a in axes])
+        self.upper = np.array([a.n - 1 if a.periodic else a.n - 2 for a in axes])  # last k0
+        self.stride_array = np.array(self.strides, dtype=np.int64)
+        self.minus_plus, self.one_zero = np.array([-1.0, 1.0]), np.array([1.0, 0.0])
+        # both[pick] of axis i: (K, 1, ..., 1, 2) with i unit axes, for w[..., None] * it
+        self.outer_picks = [(slice(None), *([None] * i), i) for i in range(1, n)]
+        self.offset_table = [
+            np.stack([self.corner_offsets[mask, dk] for mask in range(1 << len(periodic))])
+            for dk in (0, 1)
+        ]
+        # the same per axis for __call__ (cosh(asinh z) = sqrt(1 + z^2) gives the metric)
+        self.axis_terms = [
             (
-                a.periodic,
+                self.wrap_bit.get(i, 0),
                 a.lo,
                 a.hi,
-                a.n,
+                a.n - 1,
+                self.strides[i],
                 a.spacing,
                 a.stretch,
                 a.xi0,
                 a.scale if a.stretch else 1.0,
                 a.centre,
             )
-            for a in self.axes
+            for i, a in enumerate(self.axes)
         ]
 
     def _bracket(self, t: float) -> tuple[int, int, float, float]:
@@ -269,81 +350,83 @@ class _OneState:
         return k, min(k + 1, nt - 1), wt, dt
 
     def values(self, x: np.ndarray, t: float) -> np.ndarray:
-        """The value of :meth:`__call__` at the rows of ``x`` ``(K, n)``, vectorised."""
-        base = np.zeros(len(x), dtype=np.int64)
-        wrap = np.zeros((len(x), len(self.offsets)), dtype=np.int64)
-        outside = np.zeros(len(x))
-        frac = np.empty(x.shape)
-        for i, (periodic, lo, hi, na, h, beta, xi0, scale, centre) in enumerate(self.params):
-            xi = x[:, i]
-            if periodic:
-                xi = (xi - lo) % (hi - lo) + lo
-            else:
-                outside = np.maximum(outside, np.maximum(lo - xi, xi - hi))
-                xi = np.clip(xi, lo, hi)
-            pos = (xi0 + np.arcsinh((xi - centre) / scale) / beta) / h if beta else (xi - lo) / h
-            if periodic:
-                pos = pos % na
-                k0 = np.minimum(pos.astype(np.int64), na - 1)
-                # the cell that closes the circle: its upper node is node 0
-                closes = (k0 == na - 1)[:, None] & self.bits[None, :, i]
-                wrap -= closes * (na * self.strides[i])
-            else:
-                k0 = np.clip(pos.astype(np.int64), 0, na - 2)
-            frac[:, i] = np.clip(pos - k0, 0.0, 1.0)
-            base += k0 * self.strides[i]
-        idx = base[:, None] + self.offsets[None, :] + wrap
-        w = np.where(self.bits[None], frac[:, None, :], 1.0 - frac[:, None, :]).prod(-1)
+        """The value of :meth:`__call__` at the rows of ``x`` ``(K, n)``, vectorised over the
+        states and the axes at once: each numpy call costs ~0.5 us here whatever its size,
+        so the count of calls is the cost (clip and fancy indexing cost several)."""
+        lo, hi, per = self.lo, self.hi, self.per_cols
+        if per is not None:
+            x = x.copy()
+            x[:, per] = (x[:, per] - self.per_lo) % self.per_period + self.per_lo
+        xc = np.minimum(np.maximum(x, lo), hi)
+        # a periodic coordinate, wrapped, lies inside: only bounded ones count
+        beyond = x - xc
+        z = (xc - self.centre) / self.scale  # (x - lo) on a uniform axis
+        pos = np.where(self.stretched, self.xi0 + np.arcsinh(z) / self.beta, z) / self.h
+        if per is not None:
+            pos[:, per] %= self.per_nodes
+        k0 = np.minimum(np.maximum(pos.astype(np.int64), 0), self.upper)
+        frac = np.minimum(np.maximum(pos - k0, 0.0), 1.0)
         k, k1, wt, _ = self._bracket(t)
-        value = (1.0 - wt) * (self.flat[k][idx] * w).sum(-1) + wt * (self.flat[k1][idx] * w).sum(-1)
-        return np.where(outside > 0, np.minimum(value, -outside), value)
+        if per is None:
+            offsets = self.offset_table[k1 - k][:1]
+        else:  # cells that close the circle
+            offsets = self.offset_table[k1 - k][(k0[:, per] == self.per_last) @ self.wrap_bits]
+        idx = offsets + (k0 @ self.stride_array + k * self.per_slice)[:, None]
+        corners = self.flat1.take(idx).reshape(len(x), 2, -1)  # (K, 2 slices, 2^n)
+        # the corner weights prod_i (1 - f_i or f_i), axis 0 first, by outer products (the
+        # last axis fastest, as in self.bits); f * -1 + 1 is 1 - f exactly
+        both = frac[..., None] * self.minus_plus + self.one_zero
+        w = both[:, 0]
+        for pick in self.outer_picks:
+            w = w[..., None] * both[pick]
+        value = (corners * w.reshape(len(x), 1, -1)).sum(-1) @ np.array((1.0 - wt, wt))
+        if beyond.any():  # rarely: the states outside the grid
+            outside = np.abs(beyond).max(-1)
+            value = np.where(outside > 0, np.minimum(value, -outside), value)
+        return value
 
     def __call__(self, x: np.ndarray, t: float) -> tuple[float, float, np.ndarray]:
-        qs: list[float] = []  # built per call (no shared buffer), one array at the end
-        dpos: list[float] = []
-        base = 0
-        wrap = None
+        fracs: list[float] = []  # the last axis first, as _multilinear takes them
+        dpos: list[float] = []  # d(node position)/dx per axis
+        base = mask = 0
         outside = 0.0
-        for i, (xi, (periodic, lo, hi, na, h, beta, xi0, scale, centre)) in enumerate(
-            zip(x.tolist(), self.params, strict=True)
+        for xi, (wrap_bit, lo, hi, last, stride, h, beta, shift, scale, centre) in zip(
+            x.tolist(), self.axis_terms, strict=True
         ):
-            if periodic:
-                xi = (xi - lo) % (hi - lo) + lo
-            else:
-                outside = max(outside, lo - xi, xi - hi)
-                xi = min(max(xi, lo), hi)
-            if beta:
-                c = xi0 + math.asinh((xi - centre) / scale) / beta
-                pos = c / h
-                dpos.append(1.0 / (h * scale * beta * math.cosh(beta * (c - xi0))))
-            else:
-                pos = (xi - lo) / h
+            if wrap_bit:  # periodic, uniform; the remainder of pos is the batched path's
+                pos = ((xi - lo) % (hi - lo)) / h % (last + 1)
+                k0 = int(pos)
+                if k0 >= last:  # the cell that closes the circle
+                    k0 = last
+                    mask |= wrap_bit
                 dpos.append(1.0 / h)
-            if periodic:
-                pos %= na
-                k0 = min(int(pos), na - 1)
-                if k0 == na - 1:  # the cell that closes the circle: its upper node is node 0
-                    wrap = (wrap or []) + [i]
             else:
-                k0 = min(max(int(pos), 0), na - 2)
-            f = min(max(pos - k0, 0.0), 1.0)
-            qs += (1.0 - f, f)
-            base += k0 * self.strides[i]
-        idx = base + self.offsets
-        if wrap:
-            for i in wrap:
-                idx = idx - self.bits[:, i] * (self.params[i][3] * self.strides[i])
+                if xi < lo:
+                    outside, xi = max(outside, lo - xi), lo
+                elif xi > hi:
+                    outside, xi = max(outside, xi - hi), hi
+                if beta:  # stretched: node positions uniform in xi0 + asinh(z) / beta
+                    z = (xi - centre) / scale
+                    pos = (shift + math.asinh(z) / beta) / h
+                    dpos.append(1.0 / (h * scale * beta * math.sqrt(1.0 + z * z)))
+                else:
+                    pos = (xi - lo) / h
+                    dpos.append(1.0 / h)
+                k0 = int(pos)
+                if k0 >= last:
+                    k0 = last - 1
+                elif k0 < 0:
+                    k0 = 0
+            f = pos - k0
+            fracs.insert(0, 0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
+            base += k0 * stride
 
         k, k1, wt, dt = self._bracket(t)
-        corners = self.flat[np.array(((k,), (k1,))), idx]  # (2, 2^n): both time slices
-
-        qs += (-1.0, 1.0)
-        w = np.array(qs)[self.weight_idx].prod(axis=-1)  # (2^n, n + 1)
-        res = corners @ w  # (2, n + 1): value and d/dpos_i at both slices
-        r = np.array((1.0 - wt, wt)) @ res
-        value = float(r[0])
-        dvdt = (float(res[1, 0]) - float(res[0, 0])) / dt
-        grad = r[1:] * np.array(dpos)
+        offsets = self.corner_offsets[mask, k1 - k]
+        corners = self.flat1.take(offsets + (base + k * self.per_slice)).tolist()
+        fracs.append(wt)
+        value, derivs = self.interp(corners, fracs)
+        grad = np.array([d * s for d, s in zip(derivs[-2::-1], dpos, strict=True)])
         if outside > 0:
             value = min(value, -outside)
-        return float(value), float(dvdt), grad
+        return float(value), float(derivs[-1] / dt), grad

@@ -70,3 +70,33 @@ def test_duplicate_runs_and_empty_dirs_are_errors(tmp_path):
     with pytest.raises(ValueError, match="two runs of method 'sac' with seed 1"):
         AGG.find_runs([tmp_path])
     assert AGG.main([str(tmp_path / "nothing")]) == 2
+
+
+def test_caption_lists_each_departure_from_the_papers_filter():
+    agg = load_experiment("aggregate")
+    paper = {
+        "method": {"name": "sac_racbf", "filter": True},
+        "problem": {"name": "cartpole"},
+        "filter": {"alpha": 5.0, "margin": 0.0, "margin_band": None, "lookahead_dt": None,
+                   "fallback_candidates": None},
+        "value": {"source": "grid", "delta": None},
+        "dense_end": None,
+    }  # fmt: skip
+    assert agg.departures(paper) == ["an infeasible QP takes the HJ optimal (bang-bang) control"]
+    ours = {
+        **paper,
+        "problem": {"name": "cartpole_resolved",
+                    "grid": {"shape": [51] * 4, "lo": [-1.9, "-pi", -6, -8],
+                             "hi": [1.9, "pi", 6, 8], "stretch": [0, 0, 4, 4]}},
+        "filter": {"alpha": 5.0, "margin": 0.2, "margin_band": 0.01, "lookahead_dt": 0.01,
+                   "fallback_candidates": 21},
+        "value": {"source": "grid", "delta": 0.05},
+        "dense_end": {"span": 0.5, "n_times": 101},
+    }  # fmt: skip
+    found = agg.departures(ours)
+    assert len(found) == 6
+    for part in ("cartpole_resolved", "0.5 s", "V - 0.05", "margin 0.2", "0.01", "best of 21"):
+        assert any(part in line for line in found), part
+    assert agg.departures({**paper, "method": {"name": "sac", "filter": False}}) == []
+    text = agg.caption({"sac_racbf": ours, "sac": {"method": {"filter": False}}}, agg.LABELS)
+    assert "- SAC-RACBF: grid `cartpole_resolved`" in text and "- SAC:" not in text

@@ -25,12 +25,45 @@ def _random_affine_grid_value(seed: int):
     return Affine(G2), gv, rng
 
 
+def _random_spliced_shifted_cartpole_value(seed: int):
+    """Table 1's kind of value on the random cartpole grid value: a dense end spliced in
+    (:func:`~deepra.grid.value.splice_end`) and shifted by ``delta = 0.05``."""
+    from deepra.grid import GridValue
+    from deepra.grid.value import splice_end
+
+    dyn, gv, rng = _random_cartpole_grid_value(seed)
+    times = torch.linspace(-0.4, 0.0, 9, dtype=torch.float64)
+    end = GridValue(gv.grid, times, torch.tensor(rng.standard_normal((9, *gv.grid.shape))))
+    return dyn, ShiftedValue(splice_end(gv, end), 0.05), rng
+
+
+def _random_double_integrator_grid_value(seed: int):
+    """One input, ``D = G`` (not additive) and dynamics written with ``xp``: the per-step
+    path's numpy pass over all candidates with ``D`` (not the one-input additive RK4)."""
+    from deepra.dynamics import DoubleIntegrator
+    from deepra.grid import Grid, GridValue
+
+    grid = Grid.from_bounds([-2.0, -2.0], [2.0, 2.0], [7, 6])
+    rng = np.random.default_rng(seed)
+    times = torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64)
+    gv = GridValue(grid, times, torch.tensor(0.3 * rng.standard_normal((3, *grid.shape))))
+    return DoubleIntegrator(disturbance=0.3), gv, rng
+
+
 CASES = {
     "cartpole, closed form only": (_random_cartpole_grid_value, {"margin": 0.05}),
     "cartpole, lookahead": (_random_cartpole_grid_value, {"margin": 0.05, "lookahead_dt": 0.01}),
     "cartpole, lookahead + fallback, margin band": (
         _random_cartpole_grid_value,
         {"margin": 0.3, "margin_band": 0.5, "lookahead_dt": 0.01, "fallback_candidates": 9},
+    ),
+    "cartpole, Table 1's settings on a spliced, shifted value": (
+        _random_spliced_shifted_cartpole_value,
+        {"margin": 0.2, "margin_band": 0.01, "lookahead_dt": 0.01, "fallback_candidates": 21},
+    ),
+    "double integrator (D = G), lookahead + fallback": (
+        _random_double_integrator_grid_value,
+        {"margin": 0.3, "lookahead_dt": 0.05, "fallback_candidates": 9},
     ),
     "two inputs, lookahead + fallback": (
         _random_affine_grid_value,
@@ -45,7 +78,8 @@ def test_single_calls_and_the_batch_agree_on_random_states(case):
     dyn, gv, rng = make(11)
     filt = SafetyFilter(dyn, gv, alpha=5.0, **kwargs)
     n = 150
-    lo, hi = (np.array([a.lo for a in gv.grid.axes]), np.array([a.hi for a in gv.grid.axes]))
+    axes = (gv.base if isinstance(gv, ShiftedValue) else gv).grid.axes
+    lo, hi = (np.array([a.lo for a in axes]), np.array([a.hi for a in axes]))
     x = rng.uniform(lo, hi, (n, dyn.state_dim))
     tau = rng.uniform(0, 2 * gv.horizon, n)  # beyond the horizon too
     u_nom = rng.uniform(-1.5, 1.5, (n, dyn.control_dim))

@@ -10,6 +10,7 @@ import torch
 from reference import sinh_parameters
 
 from deepra.grid import Axis, Grid, GridValue
+from deepra.grid.value import splice_end
 from deepra.value import ShiftedValue
 
 TIMES = torch.tensor([-1.0, -0.4, 0.0], dtype=torch.float64)
@@ -324,3 +325,62 @@ def test_evaluate_one_is_the_batched_interpolant(dtype):
         np.testing.assert_allclose(many, one, atol=1e-5 if dtype == torch.float32 else 1e-11)
         shifted = ShiftedValue(gv, 0.3).values_at(x, tk)
         np.testing.assert_allclose(shifted, many - 0.3, atol=1e-12)
+
+
+def test_evaluate_one_of_a_spliced_and_shifted_value_is_the_batched_interpolant():
+    # Table 1's value: a dense end spliced in (unevenly spaced slices) and V - delta, on a
+    # grid with a periodic and a stretched axis; states inside, outside and on the seam,
+    # times inside the dense end, in the long part and beyond both ends of the horizon.
+    grid = Grid(
+        (
+            Axis(-1.9, 1.9, 5),
+            Axis(-math.pi, math.pi, 6, periodic=True),
+            Axis(-6.0, 6.0, 5, stretch=4.0, centre=0.0),
+            Axis(-8.0, 8.0, 4),
+        )
+    )
+    rng = np.random.default_rng(3)
+    long_times = torch.tensor([-2.0, -1.5, -1.0, -0.5, 0.0], dtype=torch.float64)
+    end_times = torch.linspace(-0.6, 0.0, 13, dtype=torch.float64)
+    long = GridValue(grid, long_times, torch.tensor(rng.standard_normal((5, *grid.shape))))
+    end = GridValue(grid, end_times, torch.tensor(rng.standard_normal((13, *grid.shape))))
+    spliced = splice_end(long, end)
+    assert spliced.times.numel() == 3 + 13  # -2, -1.5, -1 kept, then the dense end
+    lo = np.array([-1.9, -math.pi, -6.0, -8.0])
+    x = rng.uniform(lo - 0.7, -lo + 0.7, (300, 4))
+    x[:15, 1] = math.pi - 1e-13  # the cell that closes the circle
+    x[15:30, 1] -= 6 * math.pi
+    t = rng.uniform(-3.0, 0.4, 300)
+    t[:12] = end_times.numpy()[:12]
+    t[12:20] = -2.0 - rng.uniform(0.0, 1.0, 8)  # frozen beyond the horizon
+    for fn in (spliced, ShiftedValue(spliced, 0.05)):
+        ev = fn.evaluate(torch.tensor(x), torch.tensor(t))
+        for i in range(len(x)):
+            v, vt, g = fn.evaluate_one(x[i], float(t[i]))
+            assert v == pytest.approx(float(ev.value[i]), abs=1e-12)
+            assert vt == pytest.approx(float(ev.dvdt[i]), abs=1e-10)
+            np.testing.assert_allclose(g, ev.grad[i].numpy(), rtol=0, atol=1e-10)
+        assert all(fn.evaluate_one(x[i], float(t[i]))[1] == 0.0 for i in range(12, 20))
+        many = fn.values_at(x, -0.37)
+        np.testing.assert_allclose(
+            many, fn.value(torch.tensor(x), -0.37).numpy(), rtol=0, atol=1e-12
+        )
+
+
+@pytest.mark.parametrize("periodic", [(), (0, 2)])
+def test_values_at_without_or_with_apart_periodic_axes_is_the_batched_interpolant(periodic):
+    # values_at's other branches: no periodic axis, and periodic axes that are not adjacent
+    axes = tuple(
+        Axis(-math.pi, math.pi, n, periodic=True) if i in periodic else Axis(-2.0, 1.5, n)
+        for i, n in enumerate((5, 4, 6))
+    )
+    grid = Grid(axes)
+    rng = np.random.default_rng(5)
+    times = torch.tensor([-1.0, -0.4, 0.0], dtype=torch.float64)
+    gv = GridValue(grid, times, torch.tensor(rng.standard_normal((3, *grid.shape))))
+    x = rng.uniform(-4.0, 4.0, (200, 3))
+    x[:10, 0] = math.pi - 1e-13
+    for t in (-1.3, -0.7, 0.0):
+        np.testing.assert_allclose(
+            gv.values_at(x, t), gv.value(torch.tensor(x), t).numpy(), rtol=0, atol=1e-12
+        )
