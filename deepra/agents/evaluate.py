@@ -142,6 +142,12 @@ def evaluate(
     return rows
 
 
+def _nanmin(values: list[float]) -> float:
+    """The smallest finite value; NaN when there is none (no filter, so no V)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return min(finite) if finite else math.nan
+
+
 def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Shares of unsafe and in-target episodes, mean rewards and filter activity."""
     n = len(rows)
@@ -153,7 +159,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
         "reward_first_10s": mean("reward_first_10s"),
         "interventions_per_episode": mean("interventions"),
         "fallbacks_per_episode": mean("fallbacks"),
-        "min_value": float(np.nanmin([r["min_value"] for r in rows])),
+        "min_value": _nanmin([r["min_value"] for r in rows]),
     }
 
 

@@ -4,7 +4,7 @@
     python -m experiments.analysis.safety_at_scale experiments/results/safety_at_scale/runs/* \\
         --out experiments/results/safety_at_scale
 
-Reads each run dir's ``summary.json`` and ``episodes.csv`` (``evaluate.envs > 0``) and
+Reads each run dir's ``summary.json`` and ``episodes.csv`` (or ``.csv.gz``; ``evaluate.envs > 0``) and
 writes ``table.md`` / ``table.csv`` (one row per run: method, how episodes start,
 disturbance, actors, episodes, unsafe count, rate and one-sided 95 % Clopper-Pearson upper
 bound, the paper's rate and whether the bound is below it, missed count and bound,
@@ -16,6 +16,7 @@ and SAC-RACBF are separated by their two-sided 95 % intervals.
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import sys
 from pathlib import Path
@@ -25,7 +26,7 @@ from experiments.aggregate import PAPER_PCT_UNSAFE
 from experiments.analysis.common import parser, write_csv
 
 LABELS = {
-    "sac": "SAC (no filter)",
+    "sac": "no filter (the same actors)",
     "sac_cbf": "SAC-CBF",
     "sac_racbf": "SAC-RACBF",
     "sac_racbf_noreset": "SAC-RACBF-noreset",
@@ -36,12 +37,14 @@ ORDER = list(LABELS)
 
 def run_row(run_dir: Path) -> dict:
     """One table row from an evaluate_agent run dir."""
-    summary_path, episodes_path = run_dir / "summary.json", run_dir / "episodes.csv"
-    for p in (summary_path, episodes_path):
-        if not p.is_file():
-            raise SystemExit(f"{run_dir}: no {p.name} (not an evaluate_agent run dir)")
+    summary_path = run_dir / "summary.json"
+    found = [run_dir / n for n in ("episodes.csv", "episodes.csv.gz") if (run_dir / n).is_file()]
+    if not summary_path.is_file() or not found:
+        what = "summary.json" if not summary_path.is_file() else "episodes.csv(.gz)"
+        raise SystemExit(f"{run_dir}: no {what} (not an evaluate_agent run dir)")
     s = json.loads(summary_path.read_text())
-    with episodes_path.open(newline="") as fh:
+    opener = gzip.open if found[0].suffix == ".gz" else open
+    with opener(found[0], "rt", newline="") as fh:
         eps = list(csv.DictReader(fh))
     if len(eps) != s["episodes"]:
         raise SystemExit(

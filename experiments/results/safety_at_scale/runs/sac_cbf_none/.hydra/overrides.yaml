@@ -1,0 +1,5 @@
+- problem=cartpole_resolved
+- method=sac_cbf
+- env.disturbance=none
+- +experiment=safety_at_scale_cbf
+- progress=False

@@ -1,0 +1,4 @@
+- +experiment=safety_at_scale
+- method=sac
+- problem=cartpole_resolved
+- progress=false

@@ -1,0 +1,14 @@
+- evaluate.actor=[experiments/results/archive/reproduce_cpu100k/value_buffer/actors/sac_racbf_seed13.pt,experiments/results/archive/reproduce_cpu100k/value_buffer/actors/sac_racbf_seed23.pt,experiments/results/archive/reproduce_cpu100k/value_buffer/actors/sac_racbf_seed33.pt,experiments/results/archive/reproduce_cpu100k/value_buffer/actors/sac_racbf_seed43.pt,experiments/results/archive/reproduce_cpu100k/value_buffer/actors/sac_racbf_seed53.pt,experiments/results/reproduce_cpu100k/learned_distilled/actors/sac_racbf_learned_seed13.pt,experiments/results/reproduce_cpu100k/learned_distilled/actors/sac_racbf_learned_seed23.pt,experiments/results/reproduce_cpu100k/learned_distilled/actors/sac_racbf_learned_seed33.pt,experiments/results/reproduce_cpu100k/learned_distilled/actors/sac_racbf_learned_seed43.pt,experiments/results/reproduce_cpu100k/learned_distilled/actors/sac_racbf_learned_seed53.pt]
+- evaluate.episodes=1000
+- evaluate.envs=100
+- method=sac_racbf
+- env.disturbance=none
+- problem=cartpole_resolved
+- filter.margin=0.2
+- filter.lookahead_dt=0.01
+- filter.fallback_candidates=21
+- dense_end={span:0.5,n_times:101}
+- value.delta=0.05
+- filter.margin_band=0.01
+- train.threads=1
+- progress=False
