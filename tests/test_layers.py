@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1] / "deepra"
 
 # Low to high. A module may import its own layer and the ones below it.
 LAYERS: list[tuple[str, set[str]]] = [
-    ("base", {"deepra", "checkpoint", "compiling", "config", "dynamics", "sets", "value"}),
+    ("base", {"deepra", "checkpoint", "compiling", "config", "dynamics", "sets", "stats", "value"}),
     ("problem", {"problem"}),
     ("grid values and plots", {"grid", "plotting"}),
     ("neural values", {"neural"}),  # may read a grid: the truth it is scored against
