@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -41,3 +42,23 @@ def test_each_block_is_written_in_groups_only(block):
 
     copies = [name for name in PRIMARY if copied(name)]
     assert not copies, f"a {block!r} block is copied into {copies} instead of a group"
+
+
+def test_cartpole_resolved_box_puts_its_grid_box_in_the_failure_set():
+    """The box variant differs from cartpole_resolved only in the speed bound of its failure
+    set, which is the grid's own velocity box (so leaving the box is failure to the solve
+    as it already is to the filter's reading of the value)."""
+    from deepra.config import app_config
+    from deepra.problem import problem_from_config
+
+    box = app_config("solve_grid", ["problem=cartpole_resolved_box"])["problem"]
+    base = app_config("solve_grid", ["problem=cartpole_resolved"])["problem"]
+    assert {k: v for k, v in box.items() if k not in ("name", "failure")} == {
+        k: v for k, v in base.items() if k not in ("name", "failure")
+    }
+    speed = box["failure"]["sets"][2]["set"]
+    assert speed["lo"][2:] == box["grid"]["lo"][2:] and speed["hi"][2:] == box["grid"]["hi"][2:]
+    assert box["failure"]["sets"][:2] == base["failure"]["sets"][:2]
+    p = problem_from_config(box)
+    inside, outside = torch.tensor([[0.0, 3.0, 5.9, 7.9]]), torch.tensor([[0.0, 3.0, 0.0, 8.1]])
+    assert p.safety_function(inside).item() > 0 > p.safety_function(outside).item()

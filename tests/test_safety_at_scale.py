@@ -58,6 +58,18 @@ def test_table_counts_bounds_and_separation(tmp_path):
     assert order[0] == order[1] == "SAC-CBF" and order[-1] == "SAC-RACBF-noreset"
 
 
+def test_gzipped_episodes_read_the_same(tmp_path):
+    import gzip
+    import shutil
+
+    run = _run(tmp_path / "r", "sac_racbf", 2, 5, 100, 10)
+    with (run / "episodes.csv").open("rb") as a, gzip.open(run / "episodes.csv.gz", "wb") as b:
+        shutil.copyfileobj(a, b)
+    plain = sas.run_row(run)
+    (run / "episodes.csv").unlink()
+    assert sas.run_row(run) == plain and plain["unsafe"] == 2 and plain["missed"] == 5
+
+
 def test_a_dir_without_episodes_is_named(tmp_path):
     (tmp_path / "x").mkdir()
     with pytest.raises(SystemExit, match="no summary.json"):

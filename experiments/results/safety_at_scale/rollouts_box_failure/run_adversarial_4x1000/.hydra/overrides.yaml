@@ -1,0 +1,14 @@
+- problem=cartpole_resolved
+- problem.failure.sets.2.set.lo=[null,null,-6,-8]
+- problem.failure.sets.2.set.hi=[null,null,6,8]
+- dense_end={span:0.5,n_times:101}
+- filter.margin=[0.2]
+- filter.margin_band=0.01
+- filter.lookahead_dt=0.01
+- filter.fallback_candidates=21
+- value.delta=[0.05]
+- rollouts.n=1000
+- rollouts.start_level=0.05
+- rollouts.unfiltered=false
+- rollouts.disturbance=adversarial
+- progress=true

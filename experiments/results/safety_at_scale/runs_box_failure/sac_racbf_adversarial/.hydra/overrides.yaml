@@ -1,0 +1,7 @@
+- problem=cartpole_resolved
+- method=sac_racbf
+- env.disturbance=adversarial
+- +experiment=safety_at_scale
+- problem.failure.sets.2.set.lo=[null,null,-6,-8]
+- problem.failure.sets.2.set.hi=[null,null,6,8]
+- progress=False
