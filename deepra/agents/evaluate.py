@@ -27,6 +27,7 @@ from deepra.agents.train import build_filter
 from deepra.checkpoint import check_version, load_data
 from deepra.envs.cartpole_env import CartpoleSwingupEnv
 from deepra.envs.disturbance import attach_adversary
+from deepra.filter import SafetyFilter
 from deepra.problem import problem_from_config
 from deepra.sets import Box
 
@@ -83,6 +84,22 @@ def load_actor(
     return actor.eval()
 
 
+def _setup(
+    cfg: Mapping[str, Any], actor_paths: Sequence[str | os.PathLike], base_dir: Path
+) -> tuple[CartpoleSwingupEnv, list[Actor], SafetyFilter | None]:
+    """The env, the actors and the filter (``None`` without one) a ``train_agent`` config
+    names, on one problem: the env simulates the one whose value the filter uses. The actors
+    load first, so a bad actor file fails before any grid solve; an adversarial disturbance
+    is attached to the filter's value (an error without a filter)."""
+    problem = problem_from_config(cfg["problem"])
+    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
+    space, obs_dim = env.action_space, env.observation_space.shape[0]
+    actors = [load_actor(p, obs_dim, space.shape[0], space.low, space.high) for p in actor_paths]
+    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
+    attach_adversary(env, filt.value_fn if filt is not None else None)
+    return env, actors, filt
+
+
 def evaluate(
     cfg: Mapping[str, Any],
     actor_path: str | os.PathLike,
@@ -99,15 +116,7 @@ def evaluate(
     if int(episodes) < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    # one problem: the env simulates the one whose value the filter uses
-    problem = problem_from_config(cfg["problem"])
-    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
-    space = env.action_space
-    actor = load_actor(  # before the filter: a bad actor file fails before any grid solve
-        actor_path, env.observation_space.shape[0], space.shape[0], space.low, space.high
-    )
-    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
-    attach_adversary(env, filt.value_fn if filt is not None else None)
+    env, (actor,), filt = _setup(cfg, [actor_path], base_dir)
     target = env.problem.target if isinstance(env.problem.target, Box) else None
     names = env.problem.dynamics.state_names
     torch.manual_seed(int(seed))
@@ -197,14 +206,8 @@ def evaluate_batch(
             f"episodes ({episodes}) must be a positive multiple of envs per actor ({envs})"
         )
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    problem = problem_from_config(cfg["problem"])
-    env = CartpoleSwingupEnv(dict(cfg["env"]), problem=problem)
-    space = env.action_space
-    obs_dim, act_dim = env.observation_space.shape[0], space.shape[0]
-    actors = [load_actor(p, obs_dim, act_dim, space.low, space.high) for p in actor_paths]
-    filt = build_filter(cfg, base_dir, problem)[0] if bool(cfg["method"]["filter"]) else None
-    if env.disturbance == "adversarial" and filt is None:
-        attach_adversary(env, None)  # the env's own error: no value to attack
+    env, actors, filt = _setup(cfg, actor_paths, base_dir)
+    problem, obs_dim = env.problem, env.observation_space.shape[0]
     batch = EnvBatch(env, len(actors) * envs, seed)
     target = problem.target if isinstance(problem.target, Box) else None
     names = problem.dynamics.state_names
@@ -235,8 +238,7 @@ def evaluate_batch(
                 fallbacks += out.fallback.numpy()
                 min_value = np.minimum(min_value, out.value.numpy())
                 if env.disturbance == "adversarial":  # the worst case against the filter's V
-                    t = -min(tau, filt.value_fn.horizon)
-                    grad = filt.value_fn.evaluate(z, t).grad.numpy()
+                    grad = out.grad.numpy()
             res = batch.step(u.numpy(), grad)
             ret += res.reward
             unsafe_steps += res.unsafe

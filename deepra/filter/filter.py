@@ -36,6 +36,7 @@ from deepra.filter.qp import (
     solve_box_halfspace,
     solve_box_halfspace_batch,
     solve_interval,
+    vertex_1d,
 )
 from deepra.filter.settings import FILTER_KEYS, FilterSettings, SolverName
 from deepra.value import ValueFunction
@@ -272,7 +273,7 @@ class SafetyFilter:
             one = self._check_step.at(x_a, tau_f, grad, terms)
             # optimal_control (a is finite); for one input in floats (numpy costs ~3 us here)
             u_opt = (
-                np.array([self._vertex(float(a[0]))])
+                np.array([vertex_1d(float(a[0]), self._lo1, self._hi1)])
                 if a.size == 1
                 else box_argmax(a, self.lo, self.hi)
             )
@@ -309,18 +310,13 @@ class SafetyFilter:
             return QPSolution(u, "infeasible" if u is None else "optimal")
         return solve_box_halfspace(u_nom, a, b, self.lo, self.hi)
 
-    def _vertex(self, a0: float) -> float:
-        """:func:`box_argmax` for one input in floats (NaN compares false: the box centre)."""
-        lo, hi = self._lo1, self._hi1
-        return hi if a0 > 0 else lo if a0 < 0 else (lo + hi) / 2
-
     def _fallback(
         self, u_nom: np.ndarray, v: float, a: np.ndarray, b: float, reason: str, elapsed: float
     ) -> FilterResult:
         """The HJ optimal control (:func:`optimal_control`), as a :class:`FilterResult`."""
         if a.size == 1:  # one input, in plain floats
             a0 = float(a[0])
-            u0 = self._vertex(a0)
+            u0 = vertex_1d(a0, self._lo1, self._hi1)
             u, change = np.array([u0]), abs(u0 - float(u_nom[0]))
             slack = a0 * u0 - b if math.isfinite(a0) and math.isfinite(b) else math.nan
         else:
@@ -418,12 +414,15 @@ class SafetyFilter:
             margin=au - b,
             fallback=fallback,
             rate=vt + (p * f0).sum(-1) + au,
+            grad=p,
         )
 
 
 @dataclass(frozen=True)
 class BatchFilterResult:
-    """:class:`FilterResult` for a batch, as tensors: ``action (B, m)``, the rest ``(B,)``.
+    """:class:`FilterResult` for a batch, as tensors: ``action (B, m)``, ``grad (B, n)``, the
+    rest ``(B,)``. ``grad`` is ``grad V`` where the filter read it (the state, the time to go
+    frozen at the horizon): what an adversarial disturbance attacks.
 
     ``rate`` is the first-order prediction ``V_t + grad V . f(x, u, 0)`` of ``dV/dt`` at the
     returned action without disturbance: comparing it with the realised change of ``V`` over a
@@ -436,6 +435,7 @@ class BatchFilterResult:
     margin: Tensor
     fallback: Tensor
     rate: Tensor
+    grad: Tensor
 
 
 def filter_from_config(

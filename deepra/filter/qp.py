@@ -39,13 +39,18 @@ def box_argmax(a: Array | Tensor, lo: Array | Tensor, hi: Array | Tensor) -> Arr
     return xp.where(a > 0, hi, xp.where(a < 0, lo, (lo + hi) / 2))
 
 
+def vertex_1d(a: float, lo: float, hi: float) -> float:
+    """:func:`box_argmax` for one input in plain floats (NaN compares false: the centre)."""
+    return hi if a > 0 else lo if a < 0 else (lo + hi) / 2
+
+
 def solve_interval(u_nom: float, a: float, b: float, lo: float, hi: float) -> Array | None:
     """:func:`solve_box_halfspace` for one input in plain floats (numpy costs ~10 us per call
     here, the filter's per-step budget): the projection, or ``None`` if infeasible."""
     u0 = min(max(u_nom, lo), hi)
     if a * u0 >= b:
         return np.array([u0])
-    if a * (hi if a > 0 else lo if a < 0 else (lo + hi) / 2) < b:
+    if a * vertex_1d(a, lo, hi) < b:
         return None
     return np.array([min(max(b / a, lo), hi)])
 

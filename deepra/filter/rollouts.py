@@ -213,10 +213,8 @@ def run_rollouts(
             fallbacks += int(out.fallback.sum())
         else:
             u = np.asarray(u_nom, dtype=np.float64)
-        grad = None
-        if disturbance == "adversarial":  # the worst case against the filter's value
-            t = -min(tau, safety_filter.value_fn.horizon)
-            grad = safety_filter.value_fn.evaluate(torch.as_tensor(z), t).grad.numpy()
+        # the worst case against the filter's value, at the gradient the filter just read
+        grad = out.grad.numpy() if disturbance == "adversarial" else None
         res = batch.step(u.reshape(n, -1), grad)
         failed |= res.unsafe
         z = res.z

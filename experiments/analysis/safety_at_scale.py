@@ -21,7 +21,8 @@ import json
 import sys
 from pathlib import Path
 
-from deepra.stats import clopper_pearson_interval, separated
+from deepra.agents.evaluate import rate_bounds
+from deepra.stats import separated
 from experiments.aggregate import PAPER_PCT_UNSAFE
 from experiments.analysis.common import parser, write_csv
 
@@ -51,12 +52,12 @@ def run_row(run_dir: Path) -> dict:
             f"{run_dir}: {len(eps)} episodes in the CSV, {s['episodes']} in the summary"
         )
     n = len(eps)
-    unsafe = sum(int(r["unsafe"]) for r in eps)
-    missed = sum(1 - int(r["in_target_final"]) for r in eps)
+    bounds = rate_bounds(eps)  # the counts and bounds evaluate_agent's summary holds
+    unsafe, missed = bounds["unsafe_episodes"], bounds["missed_episodes"]
     starts = {k: sum(r["start"] == k for r in eps) for k in ("fresh", "continued", "forced")}
     method = s["method"]
     paper = PAPER_PCT_UNSAFE.get(method)
-    upper = 100 * clopper_pearson_interval(unsafe, n, 0.90)[1]  # = the one-sided 95 % bound
+    upper = bounds["pct_unsafe_upper95"]
     actors = s["actor"] if isinstance(s["actor"], list) else [s["actor"]]
     return {
         "run": run_dir.name,
@@ -73,7 +74,7 @@ def run_row(run_dir: Path) -> dict:
         "bound_below_paper": None if paper is None else upper < paper,
         "missed": missed,
         "pct_missed": 100 * missed / n,
-        "pct_missed_upper95": 100 * clopper_pearson_interval(missed, n, 0.90)[1],
+        "pct_missed_upper95": bounds["pct_missed_upper95"],
         "interventions_per_episode": s["interventions_per_episode"],
         "fallbacks_per_episode": s["fallbacks_per_episode"],
         "forced_resets": starts["forced"],
