@@ -171,6 +171,12 @@ class SafetyFilter:
                 self.lo, self.hi, settings.cvxpy_solver, dict(settings.cvxpy_options or {})
             )
 
+    @property
+    def one_step_check(self) -> OneStepCheck | None:
+        """The discrete-time check behind the lookahead and the fallback (``V`` one RK4 step
+        ahead under the worst disturbance); ``None`` without ``lookahead_dt``."""
+        return self._check_step
+
     # --- inputs ---------------------------------------------------------------------------
     def _check(
         self, x: ArrayLike, tau: ArrayLike, u_nom: ArrayLike
