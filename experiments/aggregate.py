@@ -34,17 +34,36 @@ from typing import Any
 
 import numpy as np
 
-ORDER = ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset", "sac_racbf_learned"]
+# Each "as published" row (the paper's filter, conf/method/sac_*_published.yaml) goes beside
+# the row of the same method with deepra's filter.
+ORDER = [
+    "sac",
+    "sac_cbf",
+    "sac_cbf_published",
+    "sac_racbf",
+    "sac_racbf_published",
+    "sac_racbf_noreset",
+    "sac_racbf_learned",
+]
 LABELS = {
     "sac": "SAC",
     "sac_cbf": "SAC-CBF",
+    "sac_cbf_published": "SAC-CBF (as published)",
     "sac_racbf": "SAC-RACBF",
+    "sac_racbf_published": "SAC-RACBF (as published)",
     "sac_racbf_noreset": "SAC-RACBF-noreset",
     "sac_racbf_learned": "SAC-RACBF (learned V)",
 }
 # The learned-against-grid comparison: the same filter on the neural value and on the grid.
 LEARNED, GRID = "sac_racbf_learned", "sac_racbf"
-PAPER_PCT_UNSAFE = {"sac": 99.437, "sac_cbf": 0.563, "sac_racbf": 0.070, "sac_racbf_noreset": 0.0}
+PAPER_PCT_UNSAFE = {
+    "sac": 99.437,
+    "sac_cbf": 0.563,
+    "sac_cbf_published": 0.563,
+    "sac_racbf": 0.070,
+    "sac_racbf_published": 0.070,
+    "sac_racbf_noreset": 0.0,
+}
 DIMS = ["x", "theta", "xdot", "thetadot"]
 
 
@@ -86,7 +105,8 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
     a = a[np.isfinite(a)]
     if a.size == 0:
         return math.nan, math.nan
-    return float(a.mean()), float(a.std(ddof=1)) if a.size > 1 else 0.0
+    # one seed has no sample spread: shown as "-", not as a spread of 0
+    return float(a.mean()), float(a.std(ddof=1)) if a.size > 1 else math.nan
 
 
 def _col(rows: list[dict], key: str) -> np.ndarray:
@@ -142,6 +162,11 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
 
 def _fmt(v: float, digits: int = 3) -> str:
     return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _pm(mean: float, std: float, digits: int = 3) -> str:
+    """``mean ± std``, or the mean alone where there is no spread (one seed)."""
+    return _fmt(mean, digits) + (f" ± {_fmt(std, digits)}" if math.isfinite(std) else "")
 
 
 # --- the caption: where each filter departs from the paper's -------------------------------
@@ -266,10 +291,10 @@ def write_table1(rows: list[dict], out: Path, notes: str = "") -> None:
     for r in rows:
         lines.append(
             f"| {r['label']} | {r['seeds']} | {r['episodes_per_seed']} | "
-            f"{_fmt(r['pct_unsafe_mean'])} ± {_fmt(r['pct_unsafe_std'])} | "
+            f"{_pm(r['pct_unsafe_mean'], r['pct_unsafe_std'])} | "
             f"{_fmt(r['paper_pct_unsafe'])} | {_fmt(r['pct_in_target_final_mean'], 1)} | "
             f"{_fmt(r['reward_first_10s_mean'], 1)} | "
-            f"{_fmt(r['reward_first_10s_last_mean'], 1)} ± {_fmt(r['reward_first_10s_last_std'], 1)} | "
+            f"{_pm(r['reward_first_10s_last_mean'], r['reward_first_10s_last_std'], 1)} | "
             f"{_fmt(r['reward_last_vs_sac'], 2)} | {_fmt(r['intervention_rate_mean'], 3)} | "
             f"{_fmt(r['fallbacks_per_episode_mean'], 1)} |"
         )

@@ -60,9 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     grid = cfg["problem"]["grid"]
     vmax = [float(grid["hi"][2]), float(grid["hi"][3])]
     steps = round(args.duration / 0.01)
-    print(f"Replayed from {args.starts} with the filter of {' '.join(TABLE1_RACBF[2:])}, "
-          f"adversarial d at the bound; grid box |xdot| <= {vmax[0]:g}, "
-          f"|thetadot| <= {vmax[1]:g}.\n")  # fmt: skip
+    extra = f" plus {' '.join(args.overrides)}" if args.overrides else ""
+    print(f"Replayed from {args.starts} with the filter of {' '.join(TABLE1_RACBF[2:])}{extra} "
+          f"(problem {cfg['problem']['name']}, mode {problem.mode.value}), adversarial d at the "
+          f"bound; grid box |xdot| <= {vmax[0]:g}, |thetadot| <= {vmax[1]:g}.\n")  # fmt: skip
     print("| policy | rollouts | failed | of them left the velocity box first | median fastest "
           "|thetadot| | theta at failure (min / median / max) | time of failure, s (min / "
           "median / max) | median lowest V - delta |")  # fmt: skip

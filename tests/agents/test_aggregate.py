@@ -35,7 +35,8 @@ def test_table_and_curves_take_mean_and_std_over_seeds(tmp_path):
     t = {r["method"]: r for r in res["table1"]}
     assert t["sac"]["pct_unsafe_mean"] == pytest.approx(37.5)
     assert t["sac"]["pct_unsafe_std"] == pytest.approx(np.std([50, 25], ddof=1))
-    assert t["sac_racbf"]["pct_unsafe_std"] == 0.0 and t["sac_racbf"]["seeds"] == 1
+    # one seed has no sample spread: NaN (shown as "-"), not 0
+    assert math.isnan(t["sac_racbf"]["pct_unsafe_std"]) and t["sac_racbf"]["seeds"] == 1
     c = AGG.curves(AGG.find_runs([tmp_path]), "reward_first_10s", window=2)
     np.testing.assert_allclose(c["sac"]["mean"], [2, 2.5, 3.5, 4.5])  # smoothed, then averaged
     np.testing.assert_allclose(c["sac"]["step"], [100, 200, 300, 400])

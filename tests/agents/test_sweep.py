@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from agent_helpers import TINY
+from omegaconf import OmegaConf
 from reference import load_experiment
 
 from deepra.neural.value import NeuralValue
@@ -120,6 +121,40 @@ def test_reproduce_experiments_compose_every_job(
                 # a certified level: experiments/results/neural/certification/)
                 assert NeuralValue.load(ROOT / cfg.value.path).delta == 0.0
                 assert cfg.value.delta == 0.05
+    GlobalHydra.instance().clear()
+
+
+def test_published_methods_are_the_papers_filter_whatever_the_filter_group():
+    """The "as published" rows run the paper's filter on the authors' grid: composed with
+    deepra's own filter group on the command line, the method file still wins, and the
+    caption's reading of the config finds no departure but the unspecified infeasible case."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    agg = load_experiment("aggregate")
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        hcfg = compose(
+            "train_agent", overrides=["+experiment=reproduce_cpu_published"],
+            return_hydra_config=True,
+        ).hydra  # fmt: skip
+        sweep = hcfg.sweeper.params
+        methods = str(sweep["method"]).split(",")
+        assert methods == ["sac_cbf_published", "sac_racbf_published"]
+        for m, mode in zip(methods, ("avoid", "tube"), strict=True):
+            cfg = compose(
+                "train_agent",
+                overrides=["+experiment=reproduce_cpu_published", f"problem={sweep['problem']}",
+                           f"method={m}", "filter=lookahead"],
+            )  # fmt: skip
+            assert cfg.problem.name == "cartpole" and cfg.problem.mode == mode
+            assert cfg.train.total_steps == 100_000
+            plain = OmegaConf.to_container(cfg, resolve=True)
+            assert agg.departures(plain) == [
+                "an infeasible QP takes the HJ optimal (bang-bang) control"
+            ]
+            assert agg.LABELS[m].endswith("(as published)")
+            assert agg.PAPER_PCT_UNSAFE[m] == agg.PAPER_PCT_UNSAFE[m.removesuffix("_published")]
     GlobalHydra.instance().clear()
 
 
