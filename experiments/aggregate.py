@@ -34,36 +34,23 @@ from typing import Any
 
 import numpy as np
 
-# Each "as published" row (the paper's filter, conf/method/sac_*_published.yaml) goes beside
-# the row of the same method with deepra's filter.
-ORDER = [
-    "sac",
-    "sac_cbf",
-    "sac_cbf_published",
-    "sac_racbf",
-    "sac_racbf_published",
-    "sac_racbf_noreset",
-    "sac_racbf_learned",
-]
+# The methods with an "as published" row too (``<method>_published``: the paper's filter,
+# conf/method/sac_*_published.yaml), which goes beside the row with deepra's filter.
+PUBLISHED = ("sac_cbf", "sac_racbf")
+_BASE = ["sac", "sac_cbf", "sac_racbf", "sac_racbf_noreset", "sac_racbf_learned"]
+ORDER = [n for m in _BASE for n in ([m, f"{m}_published"] if m in PUBLISHED else [m])]
 LABELS = {
     "sac": "SAC",
     "sac_cbf": "SAC-CBF",
-    "sac_cbf_published": "SAC-CBF (as published)",
     "sac_racbf": "SAC-RACBF",
-    "sac_racbf_published": "SAC-RACBF (as published)",
     "sac_racbf_noreset": "SAC-RACBF-noreset",
     "sac_racbf_learned": "SAC-RACBF (learned V)",
 }
+LABELS |= {f"{m}_published": f"{LABELS[m]} (as published)" for m in PUBLISHED}
 # The learned-against-grid comparison: the same filter on the neural value and on the grid.
 LEARNED, GRID = "sac_racbf_learned", "sac_racbf"
-PAPER_PCT_UNSAFE = {
-    "sac": 99.437,
-    "sac_cbf": 0.563,
-    "sac_cbf_published": 0.563,
-    "sac_racbf": 0.070,
-    "sac_racbf_published": 0.070,
-    "sac_racbf_noreset": 0.0,
-}
+PAPER_PCT_UNSAFE = {"sac": 99.437, "sac_cbf": 0.563, "sac_racbf": 0.070, "sac_racbf_noreset": 0.0}
+PAPER_PCT_UNSAFE |= {f"{m}_published": PAPER_PCT_UNSAFE[m] for m in PUBLISHED}
 DIMS = ["x", "theta", "xdot", "thetadot"]
 
 

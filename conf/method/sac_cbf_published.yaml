@@ -1,9 +1,9 @@
 # @package _global_
-# SAC-CBF as the paper publishes it: the avoid-only value filtered on V itself with alpha 5 and
-# nothing of deepra's own: no margin, no one-step lookahead, no discrete-time fallback (an
+# SAC-CBF as the paper publishes it: the avoid-only value filtered on V itself with alpha 5
+# and nothing of deepra's own: no margin, no one-step lookahead, no discrete-time fallback (an
 # infeasible QP takes the HJ optimal control; the paper does not say), no shift of V and no
-# dense end. With problem=cartpole (the authors' grid) this is the paper's method; the reproduce
-# sweeps' SAC-CBF adds those departures (Table 1's caption lists them).
+# dense end. With problem=cartpole (the authors' grid) this is the paper's method; the
+# reproduce sweeps' SAC-CBF adds those departures (Table 1's caption lists them).
 #
 #   python experiments/train_agent.py +experiment=reproduce_cpu_published method=sac_cbf_published
 defaults:

@@ -2,8 +2,8 @@
 # SAC-RACBF as the paper publishes it: the reach-avoid tube value filtered on V itself with
 # alpha 5 and nothing of deepra's own: no margin, no one-step lookahead, no discrete-time
 # fallback (an infeasible QP takes the HJ optimal control; the paper does not say), no shift
-# of V and no dense end. With problem=cartpole (the authors' grid) this is the paper's method; the reproduce
-# sweeps' SAC-RACBF adds those departures (Table 1's caption lists them).
+# of V and no dense end. With problem=cartpole (the authors' grid) this is the paper's
+# method; the reproduce sweeps' SAC-RACBF adds those departures (Table 1's caption lists them).
 #
 #   python experiments/train_agent.py +experiment=reproduce_cpu_published method=sac_racbf_published
 defaults:

@@ -84,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(steps):
             tau = batch.time_to_go
             out = filt.filter_batch(torch.as_tensor(z), tau, torch.as_tensor(policy(z, k)))
-            lowest = np.minimum(lowest, out.value.numpy())
-            below[(below < 0) & (out.value.numpy() < 0)] = k
+            v = out.value.numpy()
+            lowest = np.minimum(lowest, v)
+            below[(below < 0) & (v < 0)] = k
             res = batch.step(out.action.numpy(), out.grad.numpy())
             z = res.z
             fastest = np.maximum(fastest, np.abs(z[:, 3]))
