@@ -163,7 +163,7 @@ def slice_values(
         if problem is not None:
             safety = batched(lambda x: problem.safety_function(x).to(torch.float64))
             if getattr(problem, "target", None) is not None:
-                target = batched(lambda x: problem.target_function(x).to(torch.float64))
+                target = batched(lambda x: problem.target.signed_distance(x).to(torch.float64))
     return SliceData(times, (d0, d1), state_names, fixed_idx, a0, a1, values, target, safety)
 
 

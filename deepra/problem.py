@@ -46,6 +46,11 @@ class ReachAvoidProblem:
     # The failure set's boundary (s_F = 0) is failure too: g < 0 there, not g = 0. With
     # false (the authors' convention) a state exactly on a face counts as safe.
     failure_closed: bool = False
+    # The value aims at the target shrunk by this much (l = s_T - margin), so that the
+    # value's own numerical error on the way in does not cost the deadline; the env still
+    # scores the real target (:meth:`in_target`). 0 is the paper's target; avoid mode
+    # ignores it with the target.
+    target_margin: float = 0.0
     config: Mapping[str, Any] | None = None  # the config it was built from, for metadata
 
     def __post_init__(self) -> None:
@@ -54,6 +59,10 @@ class ReachAvoidProblem:
             raise ValueError(f"horizon must be positive, got {self.horizon}")
         if self.mode is not Mode.AVOID and self.target is None:
             raise ValueError(f"mode {self.mode.value!r} needs a target set")
+        margin = _number(self.target_margin, "target_margin")
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"target_margin must be finite and >= 0, got {margin}")
+        object.__setattr__(self, "target_margin", margin)
 
     def to_config(self) -> dict[str, Any]:
         """The problem as plain data, its dynamics named by import path: what files record,
@@ -78,11 +87,17 @@ class ReachAvoidProblem:
         cfg["mode"] = self.mode.value
         if self.failure_closed:  # absent when false, so older configs keep their cache keys
             cfg["failure_closed"] = True
+        if self.target_margin:  # the same
+            cfg["target_margin"] = self.target_margin
         return cfg
 
     def target_function(self, x: Tensor) -> Tensor:
-        """``l(x) >= 0`` in the target."""
-        return self.target.signed_distance(x)
+        """The value's ``l(x)``: ``>= 0`` in the target shrunk by ``target_margin``."""
+        return self.target.signed_distance(x) - self.target_margin
+
+    def in_target(self, x: Tensor) -> Tensor:
+        """Whether ``x`` is in the target itself (what an episode is scored by)."""
+        return self.target.signed_distance(x) >= 0
 
     def safety_function(self, x: Tensor) -> Tensor:
         """``g(x) < 0`` in the failure set (on its boundary too, if ``failure_closed``)."""
@@ -178,6 +193,12 @@ def problem_key(problem_cfg: ReachAvoidProblem | Mapping[str, Any]) -> dict[str,
     if isinstance(problem_cfg, ReachAvoidProblem):
         problem_cfg = problem_cfg.to_config()
     key = {k: v for k, v in _plain(problem_cfg).items() if k not in ("name", "grid")}
+    # settings at their defaults are dropped, so configs that name them keep the old keys
+    if key.get("failure_closed") is False:
+        del key["failure_closed"]
+    margin = key.get("target_margin")
+    if isinstance(margin, int | float) and not isinstance(margin, bool) and margin == 0:
+        del key["target_margin"]
     if isinstance(key.get("dynamics"), Mapping):
         dyn = canonical_dynamics_config(key["dynamics"])
         cls = dynamics_class(dyn)
@@ -188,7 +209,15 @@ def problem_key(problem_cfg: ReachAvoidProblem | Mapping[str, Any]) -> dict[str,
     return key
 
 
-_PROBLEM_KEYS = {"dynamics", "target", "failure", "horizon", "mode", "failure_closed"}
+_PROBLEM_KEYS = {
+    "dynamics",
+    "target",
+    "failure",
+    "horizon",
+    "mode",
+    "failure_closed",
+    "target_margin",
+}
 
 
 def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
@@ -222,6 +251,8 @@ def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
         target = None if target is None else set_from_config(target, dyn.periodic_dims)
         part = "failure"
         failure = set_from_config(cfg["failure"], dyn.periodic_dims)
+        part = "target_margin"
+        margin = _number(cfg.get("target_margin", 0.0), "target_margin")
         part = "horizon"
         return ReachAvoidProblem(
             dynamics=dyn,
@@ -230,6 +261,7 @@ def problem_from_config(cfg: Mapping[str, Any]) -> ReachAvoidProblem:
             horizon=float(cfg["horizon"]),
             mode=mode,
             failure_closed=_flag(cfg.get("failure_closed", False), "failure_closed"),
+            target_margin=margin,
             config=_plain(cfg),
         )
     except (ValueError, TypeError) as e:
@@ -242,6 +274,12 @@ def _flag(value: Any, key: str) -> bool:
     return value
 
 
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{key} must be a number, got {value!r}")
+    return float(value)
+
+
 def _same_problem(a: ReachAvoidProblem, b: ReachAvoidProblem) -> bool:
     return (
         a.dynamics.to_config() == b.dynamics.to_config()
@@ -250,6 +288,7 @@ def _same_problem(a: ReachAvoidProblem, b: ReachAvoidProblem) -> bool:
         and a.horizon == b.horizon
         and a.mode is b.mode
         and a.failure_closed == b.failure_closed
+        and a.target_margin == b.target_margin
     )
 
 

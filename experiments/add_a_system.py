@@ -76,7 +76,7 @@ def rollout(
             u, interventions = list(r.action), interventions + int(r.intervened)
         x = dyn.rk4_step(x, torch.tensor(u, dtype=torch.float64), None, dt)
         failed |= bool(problem.safety_function(x) < 0)
-    final_l = float(problem.target_function(x))  # >= 0: at base at the deadline
+    final_l = float(problem.target.signed_distance(x))  # >= 0: at base at the deadline
     return {
         "failed": failed,
         "at_base": final_l >= 0,

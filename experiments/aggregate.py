@@ -87,7 +87,7 @@ def _nanmean(x: np.ndarray) -> float:
     return float(np.nanmean(x)) if np.isfinite(x).any() else math.nan
 
 
-def _mean_std(values: list[float]) -> tuple[float, float]:
+def mean_std(values: list[float]) -> tuple[float, float]:
     a = np.asarray(values, dtype=np.float64)
     a = a[np.isfinite(a)]
     if a.size == 0:
@@ -116,7 +116,7 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
         # plain SAC has no filter: an all-NaN column is NaN, not a warning
         qp = [_nanmean(_col(r, "qp_time_mean_s")) for r in per]
         wall = [float(np.nanmax(_col(r, "wall_s"))) / 60.0 for r in per]
-        mu, sd = _mean_std(unsafe)
+        mu, sd = mean_std(unsafe)
         n_ep = [len(r) for r in per]
         out.append(
             {
@@ -129,15 +129,15 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
                 "pct_unsafe_mean": mu,
                 "pct_unsafe_std": sd,
                 "paper_pct_unsafe": PAPER_PCT_UNSAFE.get(m, math.nan),
-                "pct_in_target_final_mean": _mean_std(in_target)[0],
-                "reward_first_10s_mean": _mean_std(r10)[0],
+                "pct_in_target_final_mean": mean_std(in_target)[0],
+                "reward_first_10s_mean": mean_std(r10)[0],
                 "last_episodes": last,
-                "reward_first_10s_last_mean": _mean_std(r10_last)[0],
-                "reward_first_10s_last_std": _mean_std(r10_last)[1],
-                "intervention_rate_mean": _mean_std(interv)[0],
-                "fallbacks_per_episode_mean": _mean_std(fallbacks)[0],
-                "qp_time_mean_us": 1e6 * _mean_std(qp)[0],
-                "wall_minutes_mean": _mean_std(wall)[0],
+                "reward_first_10s_last_mean": mean_std(r10_last)[0],
+                "reward_first_10s_last_std": mean_std(r10_last)[1],
+                "intervention_rate_mean": mean_std(interv)[0],
+                "fallbacks_per_episode_mean": mean_std(fallbacks)[0],
+                "qp_time_mean_us": 1e6 * mean_std(qp)[0],
+                "wall_minutes_mean": mean_std(wall)[0],
             }
         )
     sac = next((r for r in out if r["method"] == "sac"), None)
@@ -151,7 +151,7 @@ def _fmt(v: float, digits: int = 3) -> str:
     return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
-def _pm(mean: float, std: float, digits: int = 3) -> str:
+def plus_minus(mean: float, std: float, digits: int = 3) -> str:
     """``mean ± std``, or the mean alone where there is no spread (one seed)."""
     return _fmt(mean, digits) + (f" ± {_fmt(std, digits)}" if math.isfinite(std) else "")
 
@@ -278,10 +278,10 @@ def write_table1(rows: list[dict], out: Path, notes: str = "") -> None:
     for r in rows:
         lines.append(
             f"| {r['label']} | {r['seeds']} | {r['episodes_per_seed']} | "
-            f"{_pm(r['pct_unsafe_mean'], r['pct_unsafe_std'])} | "
+            f"{plus_minus(r['pct_unsafe_mean'], r['pct_unsafe_std'])} | "
             f"{_fmt(r['paper_pct_unsafe'])} | {_fmt(r['pct_in_target_final_mean'], 1)} | "
             f"{_fmt(r['reward_first_10s_mean'], 1)} | "
-            f"{_pm(r['reward_first_10s_last_mean'], r['reward_first_10s_last_std'], 1)} | "
+            f"{plus_minus(r['reward_first_10s_last_mean'], r['reward_first_10s_last_std'], 1)} | "
             f"{_fmt(r['reward_last_vs_sac'], 2)} | {_fmt(r['intervention_rate_mean'], 3)} | "
             f"{_fmt(r['fallbacks_per_episode_mean'], 1)} |"
         )

@@ -62,3 +62,29 @@ def test_cartpole_resolved_box_puts_its_grid_box_in_the_failure_set():
     p = problem_from_config(box)
     inside, outside = torch.tensor([[0.0, 3.0, 5.9, 7.9]]), torch.tensor([[0.0, 3.0, 0.0, 8.1]])
     assert p.safety_function(inside).item() > 0 > p.safety_function(outside).item()
+
+
+def test_cartpole_resolved_margin_is_the_set_mode_box_problem_with_a_target_margin():
+    """It differs from ``problem=cartpole_resolved_box problem.mode=set`` (whose cache entry
+    the set-mode study used) only in its name and the margin."""
+    from deepra.config import app_config
+
+    margin = app_config("solve_grid", ["problem=cartpole_resolved_margin"])["problem"]
+    box = app_config("solve_grid", ["problem=cartpole_resolved_box", "problem.mode=set"])
+    assert margin.pop("target_margin") == 0.02
+    assert {k: v for k, v in margin.items() if k != "name"} == {
+        k: v for k, v in box["problem"].items() if k != "name"
+    }
+
+
+def test_the_reach_avoid_methods_take_the_problems_own_mode():
+    """SAC-RACBF runs on a set-mode problem's set-mode value (the method file once forced
+    tube), on the tube problems' tube value, and SAC-CBF on the avoid value of either."""
+    from deepra.config import app_config
+
+    for problem, mode in (("cartpole_resolved_margin", "set"), ("cartpole_resolved", "tube")):
+        for method in ("sac_racbf", "sac_racbf_noreset"):
+            cfg = app_config("train_agent", [f"problem={problem}", f"method={method}"])
+            assert cfg["problem"]["mode"] == mode, (problem, method)
+        cbf = app_config("train_agent", [f"problem={problem}", "method=sac_cbf"])
+        assert cbf["problem"]["mode"] == "avoid"

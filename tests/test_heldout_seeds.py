@@ -57,3 +57,12 @@ def test_compare_pools_seeds_and_bounds_them(tmp_path):
     assert "permutation p = 0.333" in md  # 2 of the 6 splits of 2 + 2 are as far apart
     assert "SAC-RACBF-noreset: no tuned runs" in md
     assert not math.isnan(float(tuned["reward_last_std"]))
+
+
+def test_one_seed_has_no_spread_as_in_table_1():
+    """A group of one seed prints its mean alone (NaN spread), as ``aggregate.py`` does."""
+    row = hs.summarise("held-out", "sac_racbf", [{"seed": 63, "reward_last": 640.0,
+                        "episodes": 10, "unsafe": 0, "in_target": 9}], 800.0)  # fmt: skip
+    assert math.isnan(row["reward_last_std"])
+    column = dict(hs.COLUMNS)[f"10 s reward, last {hs.LAST} (mean ± std over seeds)"]
+    assert column(row) == "640.0"

@@ -1,9 +1,8 @@
 # @package _global_
-# SAC-RACBF-noreset: the tube-value filter, and each episode starts where the last one ended.
+# SAC-RACBF-noreset: SAC-RACBF's filter (the problem's reach-avoid value), and each episode
+# starts where the last one ended.
 method:
   name: sac_racbf_noreset
   filter: true
-problem:
-  mode: tube
 env:
   no_reset: true

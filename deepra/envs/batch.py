@@ -215,7 +215,7 @@ class EnvBatch:
         unsafe = (self.problem.safety_function(x) < 0).numpy()
         target = self.problem.target
         in_target = (
-            (self.problem.target_function(x) >= 0).numpy()
+            self.problem.in_target(x).numpy()
             if target is not None
             else np.zeros(self.n, dtype=bool)
         )

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from deepra.stats import clopper_pearson_interval, clopper_pearson_upper, separated
-from experiments.aggregate import LABELS, find_runs
+from experiments.aggregate import LABELS, find_runs, mean_std, plus_minus
 from experiments.analysis.common import RESULTS, add_dir, parser
 
 METHODS = ("sac_racbf", "sac_racbf_noreset")
@@ -91,7 +91,7 @@ def summarise(group: str, method: str, per_seed: list[dict], sac_reward: float) 
         "pct_in_target_lo95": 100.0 * lo,
         "pct_in_target_hi95": 100.0 * hi,
         "reward_last_mean": mean,
-        "reward_last_std": float(np.std(rewards, ddof=1)) if len(rewards) > 1 else 0.0,
+        "reward_last_std": mean_std(rewards)[1],  # NaN for one seed, as in Table 1
         "reward_last_vs_sac": mean / sac_reward if sac_reward else math.nan,
         "per_seed_reward_last": " ".join(f"{v:.0f}" for v in rewards),
     }
@@ -133,7 +133,7 @@ COLUMNS = [
     ),
     (
         f"10 s reward, last {LAST} (mean ± std over seeds)",
-        lambda r: f"{r['reward_last_mean']:.1f} ± {r['reward_last_std']:.1f}",
+        lambda r: plus_minus(r["reward_last_mean"], r["reward_last_std"], 1),
     ),
     ("vs SAC", lambda r: f"{r['reward_last_vs_sac']:.2f}"),
     ("per seed", "per_seed_reward_last"),

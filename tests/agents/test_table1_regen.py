@@ -72,8 +72,8 @@ def test_readme_command_names_the_committed_runs():
         "sac_racbf": five,
         "sac_racbf_noreset": five,
         "sac_racbf_learned": five,
-        "sac_cbf_published": [13, 23],  # the paper's filter as published (issue 26)
-        "sac_racbf_published": [13, 23],
+        "sac_cbf_published": [13, 23, 33],  # the paper's filter as published (issue 26)
+        "sac_racbf_published": [13, 23, 33],
     }
     assert {len(rows) for rows in runs.values()} == {66}  # every run complete (100k steps)
 

@@ -1,0 +1,11 @@
+- problem=cartpole_resolved_margin
+- dense_end={span:0.5,n_times:101}
+- filter.margin=[0.2]
+- filter.margin_band=0.01
+- filter.lookahead_dt=0.01
+- filter.fallback_candidates=21
+- value.delta=[0.05]
+- rollouts.n=1000
+- rollouts.start_level=0.05
+- rollouts.unfiltered=false
+- rollouts.disturbance=adversarial

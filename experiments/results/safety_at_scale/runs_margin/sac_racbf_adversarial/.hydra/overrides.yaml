@@ -1,0 +1,6 @@
+- problem=cartpole_resolved_margin
+- method=sac_racbf
+- env.disturbance=adversarial
+- +experiment=safety_at_scale
+- problem.mode=set
+- progress=False
