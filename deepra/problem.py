@@ -96,7 +96,10 @@ class ReachAvoidProblem:
         return self.target.signed_distance(x) - self.target_margin
 
     def in_target(self, x: Tensor) -> Tensor:
-        """Whether ``x`` is in the target itself (what an episode is scored by)."""
+        """Whether ``x`` is in the target itself (what an episode is scored by); never, for
+        a problem without one."""
+        if self.target is None:
+            return torch.zeros(x.shape[:-1], dtype=torch.bool)
         return self.target.signed_distance(x) >= 0
 
     def safety_function(self, x: Tensor) -> Tensor:

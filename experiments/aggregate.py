@@ -117,6 +117,7 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
         qp = [_nanmean(_col(r, "qp_time_mean_s")) for r in per]
         wall = [float(np.nanmax(_col(r, "wall_s"))) / 60.0 for r in per]
         mu, sd = mean_std(unsafe)
+        last_mu, last_sd = mean_std(r10_last)
         n_ep = [len(r) for r in per]
         out.append(
             {
@@ -132,8 +133,8 @@ def table1(runs: dict, last: int = 10) -> list[dict]:
                 "pct_in_target_final_mean": mean_std(in_target)[0],
                 "reward_first_10s_mean": mean_std(r10)[0],
                 "last_episodes": last,
-                "reward_first_10s_last_mean": mean_std(r10_last)[0],
-                "reward_first_10s_last_std": mean_std(r10_last)[1],
+                "reward_first_10s_last_mean": last_mu,
+                "reward_first_10s_last_std": last_sd,
                 "intervention_rate_mean": mean_std(interv)[0],
                 "fallbacks_per_episode_mean": mean_std(fallbacks)[0],
                 "qp_time_mean_us": 1e6 * mean_std(qp)[0],

@@ -105,3 +105,8 @@ def test_a_zero_margin_keeps_the_cache_key_and_a_margin_changes_it():
 def test_a_bad_margin_is_named(margin, message):
     with pytest.raises(ValueError, match=f"target_margin.*{message}"):
         problem_from_config(_di(target_margin=margin))
+
+
+def test_nothing_is_in_the_target_of_an_avoid_problem_without_one():
+    p = problem_from_config({**_di(), "mode": "avoid", "target": None})
+    assert p.in_target(torch.zeros(3, 2, dtype=torch.float64)).tolist() == [False] * 3

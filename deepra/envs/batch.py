@@ -213,10 +213,5 @@ class EnvBatch:
         self.steps += 1
         x = torch.as_tensor(z)
         unsafe = (self.problem.safety_function(x) < 0).numpy()
-        target = self.problem.target
-        in_target = (
-            self.problem.in_target(x).numpy()
-            if target is not None
-            else np.zeros(self.n, dtype=bool)
-        )
+        in_target = self.problem.in_target(x).numpy()
         return BatchStep(z, reward, unsafe, in_target, dist, self.steps >= self.env.episode_steps)

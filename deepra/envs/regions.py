@@ -53,7 +53,7 @@ class Regions:
         z = torch.zeros(*X.shape, 4, dtype=torch.float64)
         z[..., 0], z[..., 1] = torch.as_tensor(X), torch.as_tensor(TH)
         unsafe = (prob.safety_function(z) < 0).numpy()
-        target = prob.in_target(z).numpy() if prob.target is not None else np.zeros_like(unsafe)
+        target = prob.in_target(z).numpy()
         rail_unsafe, rail_target = unsafe.all(1), target.any(1)
         safe_x = np.flatnonzero(~rail_unsafe)
         # Angle slices: at the safe rail position nearest the centre, and at the target's.
