@@ -163,6 +163,7 @@ def plus_minus(mean: float, std: float, digits: int = 3) -> str:
 # argmin |u - u_nom|^2 s.t. V_t + min_d grad V . f >= -5 V, no margin, on V itself.
 PAPER_PROBLEM = "cartpole"
 PAPER_ALPHA = 5.0
+_PAPER_CONF = Path(__file__).resolve().parents[1] / "conf" / "problem" / f"{PAPER_PROBLEM}.yaml"
 
 
 def _grid_text(problem: Mapping[str, Any]) -> str:
@@ -176,6 +177,43 @@ def _grid_text(problem: Mapping[str, Any]) -> str:
             parts.append(f"{names[i]} {lo}..{hi}{packed}")
     shape = "x".join(str(n) for n in g.get("shape", []))
     return f"{shape} nodes, " + ", ".join(parts)
+
+
+def _set_text(spec: Mapping[str, Any]) -> str:
+    """A box or the complement of a box from a problem config, in words."""
+    if spec.get("type") == "complement":
+        return "outside " + _set_text(spec.get("set") or {})
+    if spec.get("type") != "box":
+        return str(dict(spec))
+    names = ["x", "theta", "xdot", "thetadot"]
+    parts = []
+    for i, (lo, hi) in enumerate(zip(spec.get("lo", []), spec.get("hi", []), strict=False)):
+        name = names[i] if i < len(names) else f"x{i}"
+        if lo is not None or hi is not None:
+            parts.append(f"{name} {'' if lo is None else lo}..{'' if hi is None else hi}")
+    return ", ".join(parts)
+
+
+def _failure_change(failure: Mapping[str, Any] | None) -> str | None:
+    """How a run's failure set differs from the paper's problem's (None: the same, or not
+    recorded), comparing the members of the two unions."""
+    import yaml
+
+    if not failure:
+        return None
+    paper = yaml.safe_load(_PAPER_CONF.read_text())["problem"]["failure"]
+
+    def members(f: Mapping[str, Any]) -> list:
+        return list(f.get("sets", [])) if f.get("type") == "union" else [f]
+
+    ours, theirs = members(failure), members(paper)
+    added = [m for m in ours if m not in theirs]
+    dropped = [m for m in theirs if m not in ours]
+    if not added and not dropped:
+        return None
+    text = " or ".join(_set_text(m) for m in added) or "nothing"
+    was = " or ".join(_set_text(m) for m in dropped) or "nothing"
+    return f"failure {text} in place of the paper's {was}"
 
 
 def departures(config: Mapping[str, Any]) -> list[str]:
@@ -193,6 +231,19 @@ def departures(config: Mapping[str, Any]) -> list[str]:
             f"grid `{problem.get('name')}` ({_grid_text(problem)}) in place of the authors' "
             "uniform 51^4 over xdot, thetadot +-10"
         )
+    # the authors' code computes the tube ("by the deadline"; docs/reference.md), as the
+    # as-published rows do; "set" is the paper's own eq. 4
+    if problem.get("mode") == "set":
+        out.append(
+            "reach-avoid set: in the target at the deadline, the paper's eq. 4 (the authors' "
+            "code, and the as-published rows: by the deadline)"
+        )
+    if problem.get("target_margin"):
+        m = problem["target_margin"]
+        out.append(f"aims at the target shrunk by {m:g} (l = s_T - {m:g}; scored on the target)")
+    failure = _failure_change(problem.get("failure"))
+    if failure:
+        out.append(failure)
     if end:
         out.append(
             f"the last {end['span']:g} s of V from a second solve with {end['n_times']} slices"

@@ -53,7 +53,7 @@ def test_compare_pools_seeds_and_bounds_them(tmp_path):
     assert float(tuned["pct_unsafe_upper95"]) == pytest.approx(100 * (1 - 0.05 ** (1 / 100)))
     assert float(held["reward_last_vs_sac"]) == pytest.approx(((663 + 673) / 2) / 800)
     md = (out / "compare.md").read_text()
-    assert "98 / 100 tuned against 40 / 100 held out: separated" in md
+    assert "98 / 100 tuned against 40 / 100 held-out: separated" in md
     assert "permutation p = 0.333" in md  # 2 of the 6 splits of 2 + 2 are as far apart
     assert "SAC-RACBF-noreset: no tuned runs" in md
     assert not math.isnan(float(tuned["reward_last_std"]))
@@ -66,3 +66,20 @@ def test_one_seed_has_no_spread_as_in_table_1():
     assert math.isnan(row["reward_last_std"])
     column = dict(hs.COLUMNS)[f"10 s reward, last {hs.LAST} (mean ± std over seeds)"]
     assert column(row) == "640.0"
+
+
+def test_any_two_groups_compare_under_their_own_names(tmp_path):
+    """``--names`` and ``--title`` (Table 1's value against the margin value, say)."""
+    _run(tmp_path / "a", "sac_racbf", 13, 20, 0, 20, 700.0)
+    _run(tmp_path / "b", "sac_racbf", 13, 20, 0, 19, 650.0)
+    _run(tmp_path / "sac", "sac", 13, 20, 20, 0, 700.0)
+    out = tmp_path / "out"
+    args = ["--tuned", str(tmp_path / "a"), "--heldout", str(tmp_path / "b"), "--sac",
+            str(tmp_path / "sac"), "--out", str(out), "--names", "old value", "margin value",
+            "--title", "Two values."]  # fmt: skip
+    assert hs.main(args) == 0
+    md = (out / "compare.md").read_text()
+    assert md.startswith("Two values. Pooled")
+    assert "| old value | SAC-RACBF |" in md and "| margin value | SAC-RACBF |" in md
+    assert "20 / 20 old value against 19 / 20 margin value: not separated" in md
+    assert "SAC-RACBF-noreset: no old value runs" in md

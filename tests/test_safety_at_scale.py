@@ -74,3 +74,23 @@ def test_a_dir_without_episodes_is_named(tmp_path):
     (tmp_path / "x").mkdir()
     with pytest.raises(SystemExit, match="no summary.json"):
         sas.main([str(tmp_path / "x"), "--out", str(tmp_path / "o")])
+
+
+def test_the_filters_lowest_level_per_episode(tmp_path):
+    """``min_value`` (the filter's lowest ``V - delta`` in an episode): its median, the highest
+    over the missed episodes and the lowest over those in the target."""
+    run = _run(tmp_path / "r", "sac_racbf", 0, 2, 5, 1)  # episodes 0 and 1 are missed
+    with (run / "episodes.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r, v in zip(rows, ["-0.07", "-0.06", "-0.01", "", "-0.03"], strict=True):
+        r["min_value"] = v  # one episode without a filter reading: skipped
+    with (run / "episodes.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    row = sas.run_row(run)
+    assert row["lowest_level_median"] == pytest.approx(-0.045)  # of -0.07 -0.06 -0.03 -0.01
+    assert row["lowest_level_missed_max"] == pytest.approx(-0.06)
+    assert row["lowest_level_in_target_min"] == pytest.approx(-0.03)
+    assert "| -0.0450 |" in sas.table([row])
+    assert "| - |" in sas.table([sas.run_row(_run(tmp_path / "s", "sac_racbf", 0, 0, 4, 1))])

@@ -12,6 +12,9 @@ episodes per seed, and two verdicts: whether the in-target rates are separated (
 two-sided intervals do not overlap, :func:`deepra.stats.separated`) and the exact two-sided
 permutation p-value of the difference of the seeds' mean rewards. ``compare.md`` /
 ``compare.csv`` in ``--out``.
+
+Any two groups of runs compare the same way, with ``--names`` and ``--title`` (Table 1's
+value against the margin value, experiments/results/reproduce_cpu100k/margin/README.md).
 """
 
 from __future__ import annotations
@@ -31,6 +34,11 @@ from experiments.analysis.common import RESULTS, add_dir, parser
 METHODS = ("sac_racbf", "sac_racbf_noreset")
 LAST = 10  # the episodes whose 10 s reward Table 1 compares with SAC's
 REPRO = RESULTS / "reproduce_cpu100k"
+NAMES = ("tuned", "held-out")
+TITLE = (
+    "Table 1's reach-avoid rows: the tuned seeds (13-53, on which the filter's settings were "
+    "chosen) against held-out seeds."
+)
 
 
 def seed_rows(runs: dict, method: str) -> list[dict]:
@@ -97,21 +105,24 @@ def summarise(group: str, method: str, per_seed: list[dict], sac_reward: float) 
     }
 
 
-def compare(tuned: dict, heldout: dict, sac_reward: float) -> tuple[list[dict], list[str]]:
-    """The rows (tuned then held-out, per method) and one verdict line per method."""
+def compare(
+    tuned: dict, heldout: dict, sac_reward: float, names: tuple[str, str] = NAMES
+) -> tuple[list[dict], list[str]]:
+    """The rows (the first group then the second, per method) and one verdict line per
+    method; ``names``: the two groups' names (the tuned and the held-out seeds by default)."""
     rows, verdicts = [], []
     for m in METHODS:
         a, b = seed_rows(tuned, m), seed_rows(heldout, m)
         if not a or not b:
-            verdicts.append(f"{LABELS.get(m, m)}: no {'tuned' if not a else 'held-out'} runs")
+            verdicts.append(f"{LABELS.get(m, m)}: no {names[0] if not a else names[1]} runs")
             continue
-        ra, rb = summarise("tuned", m, a, sac_reward), summarise("held-out", m, b, sac_reward)
+        ra, rb = summarise(names[0], m, a, sac_reward), summarise(names[1], m, b, sac_reward)
         rows += [ra, rb]
         sep = separated(ra["in_target"], ra["episodes"], rb["in_target"], rb["episodes"])
         p = permutation_p([r["reward_last"] for r in a], [r["reward_last"] for r in b])
         verdicts.append(
-            f"{ra['label']}: in target {ra['in_target']} / {ra['episodes']} tuned against "
-            f"{rb['in_target']} / {rb['episodes']} held out: "
+            f"{ra['label']}: in target {ra['in_target']} / {ra['episodes']} {names[0]} against "
+            f"{rb['in_target']} / {rb['episodes']} {names[1]}: "
             f"{'separated' if sep else 'not separated'} (95 % intervals); unsafe "
             f"{ra['unsafe']} against {rb['unsafe']}; last-10 reward {ra['reward_last_mean']:.0f} "
             f"against {rb['reward_last_mean']:.0f}, permutation p = {p:.3f} over the seeds."
@@ -140,16 +151,17 @@ COLUMNS = [
 ]
 
 
-def write(rows: list[dict], verdicts: list[str], sac_reward: float, out: Path) -> None:
+def write(
+    rows: list[dict], verdicts: list[str], sac_reward: float, out: Path, title: str = TITLE
+) -> None:
     out.mkdir(parents=True, exist_ok=True)
     with (out / "compare.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["method"])
         w.writeheader()
         w.writerows(rows)
     lines = [
-        "Table 1's reach-avoid rows: the tuned seeds (13-53, on which the filter's settings were "
-        "chosen) against held-out seeds. Pooled training episodes; exact 95 % Clopper-Pearson "
-        f"bounds; the reward reference is plain SAC's {sac_reward:.1f} (tuned seeds).",
+        f"{title} Pooled training episodes; exact 95 % Clopper-Pearson bounds; the reward "
+        f"reference is plain SAC's {sac_reward:.1f} (Table 1's seeds).",
         "",
         "| group | " + " | ".join(c for c, _ in COLUMNS) + " |",
         "|---" * (len(COLUMNS) + 1) + "|",
@@ -167,13 +179,20 @@ def main(argv: list[str] | None = None) -> int:
     add_dir(p, "--heldout", REPRO / "heldout" / "runs", "the held-out seeds' runs")
     add_dir(p, "--sac", REPRO / "runs", "plain SAC's runs (the reward reference)")
     add_dir(p, "--out", REPRO / "heldout", "where compare.md / .csv go")
+    p.add_argument(
+        "--names", nargs=2, default=list(NAMES), metavar=("FIRST", "SECOND"),
+        help="the two groups' names (default: %(default)s)",
+    )  # fmt: skip
+    p.add_argument("--title", default=TITLE, help="the table's first sentence")
     args = p.parse_args(argv)
     sac = [r["reward_last"] for r in seed_rows(find_runs([args.sac]), "sac")]
     if not sac:
         raise SystemExit(f"no plain SAC runs (method sac) below {args.sac}")
     sac_reward = float(np.mean(sac))
-    rows, verdicts = compare(find_runs([args.tuned]), find_runs([args.heldout]), sac_reward)
-    write(rows, verdicts, sac_reward, args.out)
+    names = (args.names[0], args.names[1])
+    groups = find_runs([args.tuned]), find_runs([args.heldout])
+    rows, verdicts = compare(*groups, sac_reward, names)
+    write(rows, verdicts, sac_reward, args.out, args.title)
     print((args.out / "compare.md").read_text())
     return 0
 

@@ -8,7 +8,9 @@ Reads each run dir's ``summary.json`` and ``episodes.csv`` (or ``.csv.gz``; ``ev
 writes ``table.md`` / ``table.csv`` (one row per run: method, how episodes start,
 disturbance, actors, episodes, unsafe count, rate and one-sided 95 % Clopper-Pearson upper
 bound, the paper's rate and whether the bound is below it, missed count and bound,
-interventions and fallbacks per episode, forced resets) and ``bounds.png`` (the bounds on a
+interventions and fallbacks per episode, the median of the filter's lowest ``V - delta`` per
+episode, forced resets; the CSV adds that lowest level's highest value over the missed
+episodes and its lowest over those in the target) and ``bounds.png`` (the bounds on a
 log axis beside the paper's rates). Below the table: for each disturbance, whether SAC-CBF
 and SAC-RACBF are separated by their two-sided 95 % intervals.
 """
@@ -18,6 +20,8 @@ from __future__ import annotations
 import csv
 import gzip
 import json
+import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -59,6 +63,7 @@ def run_row(run_dir: Path) -> dict:
     paper = PAPER_PCT_UNSAFE.get(method)
     upper = bounds["pct_unsafe_upper95"]
     actors = s["actor"] if isinstance(s["actor"], list) else [s["actor"]]
+    low = _lowest_levels(eps)
     return {
         "run": run_dir.name,
         "method": method,
@@ -79,6 +84,28 @@ def run_row(run_dir: Path) -> dict:
         "fallbacks_per_episode": s["fallbacks_per_episode"],
         "forced_resets": starts["forced"],
         "reward_first_10s": s["reward_first_10s"],
+        **low,
+    }
+
+
+def _lowest_levels(eps: list[dict]) -> dict:
+    """The filter's lowest ``V - delta`` per episode (``min_value``): its median over the
+    episodes, the highest among the missed ones and the lowest among those in the target."""
+
+    def level(r: dict) -> float:
+        v = r.get("min_value", "")
+        return float(v) if v not in ("", None) else math.nan
+
+    def finite(rows: list[dict]) -> list[float]:
+        return [x for x in map(level, rows) if math.isfinite(x)]
+
+    every = finite(eps)
+    missed = finite([r for r in eps if r["in_target_final"] == "0"])
+    hit = finite([r for r in eps if r["in_target_final"] != "0"])
+    return {
+        "lowest_level_median": statistics.median(every) if every else math.nan,
+        "lowest_level_missed_max": max(missed) if missed else math.nan,
+        "lowest_level_in_target_min": min(hit) if hit else math.nan,
     }
 
 
@@ -106,11 +133,15 @@ def separation_lines(rows: list[dict]) -> list[str]:
     return out
 
 
+def _signed(v: float) -> str:
+    return "-" if math.isnan(v) else f"{v:+.4f}"
+
+
 def table(rows: list[dict]) -> str:
     head = (
         "| method | episodes start | disturbance | actors | episodes | unsafe | % unsafe "
         "| 95 % upper bound | paper | bound < paper | missed | % missed (95 % bound) "
-        "| interventions / ep | fallbacks / ep | forced resets |"
+        "| interventions / ep | fallbacks / ep | lowest V - delta, median | forced resets |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
@@ -124,7 +155,7 @@ def table(rows: list[dict]) -> str:
             f"| {r['pct_unsafe_upper95']:.3f} | {paper} | {below} | {r['missed']} "
             f"| {r['pct_missed']:.2f} ({r['pct_missed_upper95']:.2f}) "
             f"| {r['interventions_per_episode']:.0f} | {r['fallbacks_per_episode']:.0f} "
-            f"| {r['forced_resets']} |"
+            f"| {_signed(r['lowest_level_median'])} | {r['forced_resets']} |"
         )
     return "\n".join(lines) + "\n"
 

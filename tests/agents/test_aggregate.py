@@ -99,5 +99,27 @@ def test_caption_lists_each_departure_from_the_papers_filter():
     for part in ("cartpole_resolved", "0.5 s", "V - 0.05", "margin 0.2", "0.01", "best of 21"):
         assert any(part in line for line in found), part
     assert agg.departures({**paper, "method": {"name": "sac", "filter": False}}) == []
+    # set mode, a margin on the target and a failure set other than the paper's problem's
+    # (conf/problem/cartpole.yaml: |x| <= 1.5, the pole's band, speeds within +-20)
+    paper_failure = {"type": "union", "sets": [
+        {"type": "complement", "set": {"type": "box", "lo": [-1.5, None, None, None],
+                                       "hi": [1.5, None, None, None]}},
+        {"type": "box", "lo": [None, "pi / 8", None, None], "hi": [None, "pi / 4", None, None]},
+        {"type": "complement", "set": {"type": "box", "lo": [None, None, -20, -20],
+                                       "hi": [None, None, 20, 20]}}]}  # fmt: skip
+    same = {**paper, "problem": {"name": "cartpole", "mode": "tube", "failure": paper_failure}}
+    assert agg.departures(same) == agg.departures(paper)
+    box = {"type": "complement", "set": {"type": "box", "lo": [None, None, -6, -8],
+                                          "hi": [None, None, 6, 8]}}  # fmt: skip
+    failure = {**paper_failure, "sets": [*paper_failure["sets"][:2], box]}
+    margin = {**paper, "problem": {"name": "cartpole", "mode": "set", "target_margin": 0.02,
+                                   "failure": failure}}  # fmt: skip
+    found = agg.departures(margin)
+    assert any("in the target at the deadline" in line for line in found)
+    assert any("shrunk by 0.02" in line for line in found)
+    assert (
+        "failure outside xdot -6..6, thetadot -8..8 in place of the paper's outside "
+        "xdot -20..20, thetadot -20..20" in found
+    )
     text = agg.caption({"sac_racbf": ours, "sac": {"method": {"filter": False}}}, agg.LABELS)
     assert "- SAC-RACBF: grid `cartpole_resolved`" in text and "- SAC:" not in text
