@@ -235,8 +235,8 @@ def departures(config: Mapping[str, Any]) -> list[str]:
     # as-published rows do; "set" is the paper's own eq. 4
     if problem.get("mode") == "set":
         out.append(
-            "reach-avoid set: in the target at the deadline, the paper's eq. 4 (the authors' "
-            "code, and the as-published rows: by the deadline)"
+            "mode set: in the target at the deadline, as the paper's eq. 4 (the authors' code "
+            "and the as-published rows: by the deadline)"
         )
     if problem.get("target_margin"):
         m = problem["target_margin"]

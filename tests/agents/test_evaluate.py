@@ -189,20 +189,21 @@ def test_lockstep_app_writes_bounds_and_refuses_bad_counts(grid_cache, actor_fil
 
 
 @pytest.mark.parametrize(
-    "experiment,method,train_experiment",
+    "experiment,method,train_experiment,problem",
     [
-        ("safety_at_scale", "sac_racbf", "reproduce_cpu_racbf"),
-        ("safety_at_scale_cbf", "sac_cbf", "reproduce_cpu_cbf"),
+        ("safety_at_scale", "sac_racbf", "reproduce_cpu_racbf", "cartpole_resolved"),
+        ("safety_at_scale_cbf", "sac_cbf", "reproduce_cpu_cbf", "cartpole_resolved"),
+        ("safety_at_scale_margin", "sac_racbf", "reproduce_cpu_racbf", "cartpole_resolved_margin"),
     ],
 )
-def test_safety_at_scale_evaluates_table1s_filter(experiment, method, train_experiment):
+def test_safety_at_scale_evaluates_table1s_filter(experiment, method, train_experiment, problem):
     """The at-scale study's filter, value and grid are the ones Table 1's runs trained
     behind (composed from the training sweep's own experiment file), on actor files that
     exist."""
     ev = app_config("evaluate_agent", [f"+experiment={experiment}", f"method={method}",
-                                       "problem=cartpole_resolved"])  # fmt: skip
+                                       f"problem={problem}"])  # fmt: skip
     tr = app_config("train_agent", [f"+experiment={train_experiment}", f"method={method}",
-                                    "problem=cartpole_resolved"])  # fmt: skip
+                                    f"problem={problem}"])  # fmt: skip
     for key in ("filter", "value", "dense_end", "problem", "method", "solver", "n_times"):
         assert ev[key] == tr[key], key
     assert ev["evaluate"]["episodes"] * len(ev["evaluate"]["actor"]) >= 10_000
