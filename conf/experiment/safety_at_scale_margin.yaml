@@ -3,7 +3,8 @@
 # reach-avoid filter (conf/experiment/safety_at_scale.yaml) on problem=cartpole_resolved_margin
 # (set mode, the target shrunk by 0.02 for the value), behind the 10 final actors of Table 1's
 # reach-avoid configuration trained on that value (experiments/results/reproduce_cpu100k/
-# margin/), 1,000 episodes each in lockstep, with the adversarial disturbance at the bound.
+# margin/), 1,000 episodes each in lockstep, with the adversarial disturbance at the bound
+# (env.disturbance=none on the command line for the rows without one).
 #
 #   python experiments/evaluate_agent.py --multirun +experiment=safety_at_scale_margin
 defaults:

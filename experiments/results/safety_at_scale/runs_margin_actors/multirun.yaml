@@ -127,11 +127,12 @@ hydra:
     - hydra.mode=MULTIRUN
     task:
     - +experiment=safety_at_scale_margin
+    - env.disturbance=none
     - progress=false
   job:
     name: evaluate_agent
     chdir: false
-    override_dirname: +experiment=safety_at_scale_margin,progress=false
+    override_dirname: +experiment=safety_at_scale_margin,env.disturbance=none,progress=false
     id: ???
     num: ???
     config_name: evaluate_agent

@@ -1,0 +1,5 @@
+- problem=cartpole_resolved_margin
+- method=sac_racbf_noreset
+- env.disturbance=none
+- +experiment=safety_at_scale_margin
+- progress=False
