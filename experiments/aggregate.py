@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import math
 import os
 import sys
@@ -168,13 +169,12 @@ _PAPER_CONF = Path(__file__).resolve().parents[1] / "conf" / "problem" / f"{PAPE
 
 def _grid_text(problem: Mapping[str, Any]) -> str:
     g = problem.get("grid") or {}
-    names = ["x", "theta", "xdot", "thetadot"]
     parts = []
     for i, (lo, hi) in enumerate(zip(g.get("lo", []), g.get("hi", []), strict=False)):
         stretch = (g.get("stretch") or [0] * 4)[i]
         packed = f", sinh-packed ({stretch:g}) around 0" if stretch else ""
         if i >= 2:
-            parts.append(f"{names[i]} {lo}..{hi}{packed}")
+            parts.append(f"{DIMS[i]} {lo}..{hi}{packed}")
     shape = "x".join(str(n) for n in g.get("shape", []))
     return f"{shape} nodes, " + ", ".join(parts)
 
@@ -185,23 +185,28 @@ def _set_text(spec: Mapping[str, Any]) -> str:
         return "outside " + _set_text(spec.get("set") or {})
     if spec.get("type") != "box":
         return str(dict(spec))
-    names = ["x", "theta", "xdot", "thetadot"]
     parts = []
     for i, (lo, hi) in enumerate(zip(spec.get("lo", []), spec.get("hi", []), strict=False)):
-        name = names[i] if i < len(names) else f"x{i}"
+        name = DIMS[i] if i < len(DIMS) else f"x{i}"
         if lo is not None or hi is not None:
             parts.append(f"{name} {'' if lo is None else lo}..{'' if hi is None else hi}")
     return ", ".join(parts)
 
 
+@functools.cache
+def _paper_failure() -> dict:
+    """The paper problem's failure set, as its config file writes it (read once)."""
+    import yaml
+
+    return yaml.safe_load(_PAPER_CONF.read_text())["problem"]["failure"]
+
+
 def _failure_change(failure: Mapping[str, Any] | None) -> str | None:
     """How a run's failure set differs from the paper's problem's (None: the same, or not
     recorded), comparing the members of the two unions."""
-    import yaml
-
     if not failure:
         return None
-    paper = yaml.safe_load(_PAPER_CONF.read_text())["problem"]["failure"]
+    paper = _paper_failure()
 
     def members(f: Mapping[str, Any]) -> list:
         return list(f.get("sets", [])) if f.get("type") == "union" else [f]

@@ -24,19 +24,19 @@ from experiments.analysis.common import named_paths, parser
 
 def headroom(value, delta: float) -> dict:
     """The row of one :class:`~deepra.grid.GridValue` (see the module's docstring)."""
-    first = value.values[0].float()
-    after = value.values[min(1, len(value.times) - 1)].float()
+    nxt = min(1, len(value.times) - 1)
+    first, after = value.values[0].float(), value.values[nxt].float()
     inside = first >= delta
     n_in = int(inside.sum())
-    mode = value.problem.mode.value if value.problem is not None else "?"
+    problem, top = value.problem, float(first.max())
     return {
-        "mode": mode,
-        "target_margin": value.problem.target_margin if value.problem is not None else 0.0,
-        "max_v": float(first.max()),
-        "headroom": float(first.max()) - delta,
+        "mode": problem.mode.value if problem is not None else "?",
+        "target_margin": problem.target_margin if problem is not None else 0.0,
+        "max_v": top,
+        "headroom": top - delta,
         "nodes_v_ge_0": int((first >= 0).sum()),
         "nodes_v_ge_delta": n_in,
-        "next_slice_dt": float(value.times[min(1, len(value.times) - 1)] - value.times[0]),
+        "next_slice_dt": float(value.times[nxt] - value.times[0]),
         "share_dropping": float((inside & (after < delta)).sum()) / n_in if n_in else float("nan"),
     }
 
