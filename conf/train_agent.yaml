@@ -23,7 +23,7 @@ defaults:
   - problem: cartpole_demo      # conf/problem/ (problem=cartpole: the paper's 51^4, 10 s)
   - env: cartpole_swingup       # the MuJoCo env (15 s episodes, starts at base)
   - value_source: grid          # the filter's value function: grid | neural (needs value.path)
-  - filter: default             # the VB-CBF filter: default (margin 0.5) | lookahead (0.2, one-step lookahead, fallback)
+  - filter: default             # the VB-CBF filter: default (margin 0.5) | lookahead (0.2, one-step lookahead, fallback) | paper
   - train: default              # the SAC run: seed, steps, checkpoints, device, threads
   - _self_
   - method: sac_racbf           # sac | sac_cbf | sac_racbf | sac_racbf_noreset | sac_racbf_learned
