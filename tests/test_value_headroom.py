@@ -49,3 +49,14 @@ def test_a_shorter_horizon_loses_nodes_from_the_frozen_slice():
     V(-0.6) >= delta are below it at -0.3: the share is positive there."""
     row = vh.headroom(_solve("tube", 0.0), 0.05)
     assert row["share_dropping"] > 0
+
+
+def test_the_per_slice_table_counts_the_nearest_slice():
+    """Each stored slice once, and nothing for a time past the file's horizon."""
+    v = _solve("set", 0.1)
+    rows = vh.by_time(v, 0.05, [5.0, 0.6, 0.35, 0.31, 0.0])
+    assert [r["tau"] for r in rows] == pytest.approx([0.6, 0.3, 0.0])
+    for r, i in zip(rows, (0, 1, 2), strict=True):
+        assert r["max_v"] == pytest.approx(float(v.values[i].max()), rel=1e-6)
+        assert r["nodes_v_ge_delta"] == int((v.values[i].float() >= 0.05).sum())
+    assert rows[2]["max_v"] <= 0.4 - 0.1 + 1e-6  # at the deadline V = l, at most max l

@@ -84,7 +84,7 @@ def load_actor(
     return actor.eval()
 
 
-def _setup(
+def evaluation_setup(
     cfg: Mapping[str, Any], actor_paths: Sequence[str | os.PathLike], base_dir: Path
 ) -> tuple[CartpoleSwingupEnv, list[Actor], SafetyFilter | None]:
     """The env, the actors and the filter (``None`` without one) a ``train_agent`` config
@@ -116,7 +116,7 @@ def evaluate(
     if int(episodes) < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    env, (actor,), filt = _setup(cfg, [actor_path], base_dir)
+    env, (actor,), filt = evaluation_setup(cfg, [actor_path], base_dir)
     target = env.problem.target if isinstance(env.problem.target, Box) else None
     names = env.problem.dynamics.state_names
     torch.manual_seed(int(seed))
@@ -206,7 +206,7 @@ def evaluate_batch(
             f"episodes ({episodes}) must be a positive multiple of envs per actor ({envs})"
         )
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    env, actors, filt = _setup(cfg, actor_paths, base_dir)
+    env, actors, filt = evaluation_setup(cfg, actor_paths, base_dir)
     problem, obs_dim = env.problem, env.observation_space.shape[0]
     batch = EnvBatch(env, len(actors) * envs, seed)
     target = problem.target if isinstance(problem.target, Box) else None
