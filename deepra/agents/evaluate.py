@@ -84,6 +84,13 @@ def load_actor(
     return actor.eval()
 
 
+def actor_label(path: str | os.PathLike) -> str:
+    """The name an actor file goes by in episode rows: its run dir for ``<run>/actor.pt``,
+    else the file's stem."""
+    path = Path(path)
+    return path.parent.name if path.name == "actor.pt" else path.stem
+
+
 def evaluation_setup(
     cfg: Mapping[str, Any], actor_paths: Sequence[str | os.PathLike], base_dir: Path
 ) -> tuple[CartpoleSwingupEnv, list[Actor], SafetyFilter | None]:
@@ -211,9 +218,7 @@ def evaluate_batch(
     batch = EnvBatch(env, len(actors) * envs, seed)
     target = problem.target if isinstance(problem.target, Box) else None
     names = problem.dynamics.state_names
-    labels = [
-        Path(p).parent.name if Path(p).name == "actor.pt" else Path(p).stem for p in actor_paths
-    ]
+    labels = [actor_label(p) for p in actor_paths]
     torch.manual_seed(int(seed))
     rows: list[dict[str, Any]] = []
     n_rounds = episodes // envs

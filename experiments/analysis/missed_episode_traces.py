@@ -94,14 +94,13 @@ def replay(
 ) -> dict:
     """Every chosen episode at once in an :class:`~deepra.envs.batch.EnvBatch`: per step
     ``V - delta`` and the fallback flag ``(steps, n)``, the end states and target test."""
-    from deepra.agents.evaluate import evaluation_setup
+    from deepra.agents.evaluate import actor_label, evaluation_setup
     from deepra.envs.batch import EnvBatch
 
     env, actors, filt = evaluation_setup(cfg, actor_paths, REPO_ROOT)
     if filt is None:
         raise SystemExit("the job ran without a filter: nothing to trace")
-    labels = [Path(p).parent.name if Path(p).name == "actor.pt" else Path(p).stem
-              for p in actor_paths]  # fmt: skip
+    labels = [actor_label(p) for p in actor_paths]
     which = np.array([labels.index(r["actor"]) for r in chosen])
     names = env.problem.dynamics.state_names
     batch = EnvBatch(env, len(chosen), seed)
@@ -143,7 +142,7 @@ def per_episode(chosen: list[dict], rep: dict, delta: float) -> list[dict]:
     fallback share and lowest ``V - delta``."""
     from deepra.agents.episodes import target_distance
 
-    v, fb, dt = rep["value"], rep["fallback"], rep["dt"]
+    v, fb, dt, names = rep["value"], rep["fallback"], rep["dt"], rep["names"]
     last = round(1.0 / dt)
     tau_shifted = last_tau_at_or_above(v, 0.0, dt)
     tau_raw = last_tau_at_or_above(v, -delta, dt)
@@ -157,7 +156,6 @@ def per_episode(chosen: list[dict], rep: dict, delta: float) -> list[dict]:
                "fallback_share_last_1s": float(fb[-last:, i].mean()),
                "lowest_shifted_last_1s": float(v[-last:, i].min()),
                "shifted_at_last_call": float(v[-1, i])}  # fmt: skip
-        names = rep["names"]
         row.update({f"end_{k}": float(z) for k, z in zip(names, rep["z"][i], strict=True)})
         row.update({f"end_excess_{k}": float(e) for k, e in zip(names, excess, strict=True)})
         out.append(row)
